@@ -1,0 +1,89 @@
+"""Spherical Earth: frames, position conversions, gravitation (conventions: docs/conventions.md).
+
+Frames
+- ``e``  ECEF: x in the equator at longitude 0, y at 90 deg E, z to the North Pole.
+- ``X``  the paper's inertial frame: X1 along the polar axis, X2 and X3 in the equator, coinciding
+  with ECEF x and y at t = 0 (so ``X = (z_e, x_e, y_e)`` at t = 0). Eq. (3) of the paper holds for
+  the quaternion of a geographic trihedron relative to X.
+- ``n``  geographic trihedron zeta: 1 north, 2 up, 3 east (right-handed).
+
+``U`` is the Earth rate [rad/s], ``R`` the sphere radius [m], ``mu = g0 R^2`` the gravitational
+parameter, so the gravitation at the surface is ``g0`` [m/s^2] and falls off as 1/r^2.
+"""
+import math
+
+import numpy as np
+
+from .rotations import dcm_to_quat, quat_mul, quat_axis
+
+EARTH_RADIUS_M = 6371000.0
+EARTH_RATE_RADPS = 7.292115e-5
+G0_MPS2 = 9.80665
+
+# paper inertial X -> ECEF at t = 0: X1 = z_e, X2 = x_e, X3 = y_e (columns are X axes in e)
+C_X0_E = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+Q_X0_E = dcm_to_quat(C_X0_E)
+
+
+def gravitation_mps2(r_m, g0_mps2=G0_MPS2, radius_m=EARTH_RADIUS_M):
+    """Magnitude of the gravitational attraction at geocentric distance ``r_m`` (points down)."""
+    return g0_mps2 * (radius_m / r_m) ** 2
+
+
+def c_n_e(lat_rad, lon_rad):
+    """Geographic (N, U, E) -> ECEF matrix, columns are north, up, east in ECEF; shape (..., 3, 3)."""
+    sl, cl = np.sin(lat_rad), np.cos(lat_rad)
+    so, co = np.sin(lon_rad), np.cos(lon_rad)
+    c = np.empty(np.shape(lat_rad) + (3, 3))
+    c[..., 0, 0], c[..., 1, 0], c[..., 2, 0] = -sl * co, -sl * so, cl
+    c[..., 0, 1], c[..., 1, 1], c[..., 2, 1] = cl * co, cl * so, sl
+    c[..., 0, 2], c[..., 1, 2], c[..., 2, 2] = -so, co, 0.0
+    return c
+
+
+def q_n_e(lat_rad, lon_rad):
+    """Quaternion of :func:`c_n_e`, built from axis rotations (no matrix-to-quaternion step).
+
+    ``C_n^e = R3(lon) R2(-lat) C_n^e(0, 0)`` where at (0, 0) north = z_e, up = x_e, east = y_e.
+    """
+    return quat_mul(quat_mul(quat_axis(3, lon_rad), quat_axis(2, -np.asarray(lat_rad, float))), Q_X0_E)
+
+
+def ecef_from_geo(lat_rad, lon_rad, alt_m, radius_m=EARTH_RADIUS_M):
+    """ECEF position [m] of latitude, longitude [rad], altitude [m] over the sphere."""
+    r = radius_m + np.asarray(alt_m, dtype=float)
+    cl = np.cos(lat_rad)
+    return np.stack((r * cl * np.cos(lon_rad), r * cl * np.sin(lon_rad), r * np.sin(lat_rad)), axis=-1)
+
+
+def geo_from_ecef(r_e_m, radius_m=EARTH_RADIUS_M):
+    """(lat, lon, alt) from ECEF; atan2 forms, finite at the poles (longitude 0 on the axis)."""
+    x, y, z = r_e_m[..., 0], r_e_m[..., 1], r_e_m[..., 2]
+    rho = np.hypot(x, y)
+    return np.arctan2(z, rho), np.arctan2(y, x), np.sqrt(rho * rho + z * z) - radius_m
+
+
+def q_x_e(t_s, earth_rate_radps=EARTH_RATE_RADPS):
+    """Quaternion of inertial X -> ECEF at time t: the Earth has turned by U t about z_e."""
+    return quat_mul(quat_axis(3, -earth_rate_radps * np.asarray(t_s, dtype=float)), Q_X0_E)
+
+
+def eq3_lat_lon(eps, t_s, earth_rate_radps=EARTH_RATE_RADPS):
+    """The paper's eq. (3) for the navigation quaternion (geographic trihedron -> X), atan2 form.
+
+    phi = asin(2(e1 e2 - e0 e3)); lambda = atan2(-2(e2 e3 - e0 e1), 2(e1 e3 + e0 e2)... ) - U t.
+    The printed asin for lambda is ambiguous past 90 deg, so the cosine comes from the X2 component
+    of the east axis's partner, the up axis, projected on the equator.
+    """
+    e0, e1, e2, e3 = eps[..., 0], eps[..., 1], eps[..., 2], eps[..., 3]
+    lat = np.arcsin(np.clip(2.0 * (e1 * e2 - e0 * e3), -1.0, 1.0))
+    # east axis in X: (C13?, C23, C33) -> sin(lambda_i) = -C[1,2], cos(lambda_i) = C[2,2]
+    sin_li = -2.0 * (e2 * e3 - e0 * e1)
+    cos_li = e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3
+    lon = np.arctan2(sin_li, cos_li) - earth_rate_radps * np.asarray(t_s, dtype=float)
+    return lat, wrap_pi(lon)
+
+
+def wrap_pi(a):
+    """Angle wrapped into [-pi, pi)."""
+    return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi

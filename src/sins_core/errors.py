@@ -1,0 +1,72 @@
+"""Navigation errors that stay well defined through the pole and the loop (docs/conventions.md).
+
+Attitude: the error rotation ``delta`` (small rotation vector, ECEF axes) with
+``C_b^e(ins) = exp([delta x]) C_b^e(true)``, computed from quaternions so that errors of 1e-12 rad
+are resolved. It is split into
+- heading_deg: the component about the true local vertical (positive = computed heading turned
+  counter-clockwise seen from above, the paper's sign of psi);
+- pitch_deg: the tilt component about the true body right axis projected on the horizontal
+  (it stays horizontal through a pitch loop);
+- roll_deg: the tilt component about the horizontal axis perpendicular to it (the body forward
+  axis projected on the horizontal when the body is level).
+Position: the ECEF difference ``r_ins - r_true`` in the true local *grid* frame: grid east is the
+horizontal part of the track's great-circle normal (constant in ECEF), grid north = up x east. At
+the start of a northbound track grid north/east are geographic north/east; unlike geographic axes
+the grid frame is continuous across the pole (past it, grid north points along the track, i.e.
+geographic south). alt_m is the altitude difference.
+"""
+import math
+
+import numpy as np
+
+from . import earth
+from .rotations import quat_axis, quat_conj, quat_mul, quat_to_dcm, quat_to_rotvec
+
+ERROR_KEYS = ("pitch_deg", "roll_deg", "heading_deg", "north_m", "east_m", "horizontal_m", "alt_m")
+
+
+def grid_normal_e(lat0_rad, lon0_rad, azimuth0_rad):
+    """Unit normal (ECEF) of the track's great circle = the track frame's right axis at the start."""
+    q_te = quat_mul(earth.q_n_e(lat0_rad, lon0_rad), quat_axis(2, azimuth0_rad))
+    return quat_to_dcm(q_te)[:, 2].copy()
+
+
+def _stack(d, prefix, n):
+    return np.stack([np.asarray(d[f"{prefix}{i}"], dtype=float) for i in n], axis=-1)
+
+
+def navigation_errors(truth, ins, grid_normal):
+    """Errors of ``ins`` against ``truth``: dicts of 1-D arrays keyed by FMU output names.
+
+    Uses ``r_e_{x,y,z}_m``, ``q_be_{0..3}`` and ``alt_m`` of both; returns a dict of arrays keyed
+    by :data:`ERROR_KEYS`.
+    """
+    r_t = _stack(truth, "r_e_", ("x_m", "y_m", "z_m"))
+    r_i = _stack(ins, "r_e_", ("x_m", "y_m", "z_m"))
+    q_t = _stack(truth, "q_be_", "0123")
+    q_i = _stack(ins, "q_be_", "0123")
+    return errors_from_arrays(r_t, q_t, np.asarray(truth["alt_m"], float), r_i, q_i,
+                              np.asarray(ins["alt_m"], float), grid_normal)
+
+
+def errors_from_arrays(r_t, q_t, alt_t, r_i, q_i, alt_i, grid_normal):
+    """Same as :func:`navigation_errors` on (n, 3) / (n, 4) arrays."""
+    up = r_t / np.linalg.norm(r_t, axis=-1, keepdims=True)
+    delta = quat_to_rotvec(quat_mul(q_i, quat_conj(q_t)))
+    c_t = quat_to_dcm(q_t)
+    right = c_t[..., :, 2]
+    right_h = right - np.sum(right * up, axis=-1, keepdims=True) * up
+    right_h /= np.linalg.norm(right_h, axis=-1, keepdims=True)
+    fwd_h = np.cross(up, right_h)
+    n = np.asarray(grid_normal, dtype=float)
+    east = n - (up @ n)[..., None] * up
+    east /= np.linalg.norm(east, axis=-1, keepdims=True)
+    north = np.cross(up, east)
+    dr = r_i - r_t
+    de, dn = np.sum(dr * east, axis=-1), np.sum(dr * north, axis=-1)
+    deg = 180.0 / math.pi
+    return {"pitch_deg": np.sum(delta * right_h, axis=-1) * deg,
+            "roll_deg": np.sum(delta * fwd_h, axis=-1) * deg,
+            "heading_deg": np.sum(delta * up, axis=-1) * deg,
+            "north_m": dn, "east_m": de, "horizontal_m": np.hypot(dn, de),
+            "alt_m": alt_i - alt_t}

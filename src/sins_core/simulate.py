@@ -1,0 +1,54 @@
+"""Trajectory -> IMU -> INS without FMI: the same computation the co-simulation performs.
+
+Used by the tests (as a second path next to the FMUs) and the benchmark. The truth is evaluated in
+blocks of communication steps (it is an explicit function of time), the INS step by step.
+"""
+import numpy as np
+
+from . import errors, imu, trajectory
+from .ins import InsCore, InsSingularityError  # noqa: F401  (re-exported for callers)
+
+
+def run_direct(track, ins_params, stop_time_s, step_s=0.01, imu_errors=imu.ImuErrors(),
+               record_every=100, block=500):
+    """Run and return (records, events): records is a dict of arrays (truth_*, ins_*, err_*)."""
+    n_steps = int(round(stop_time_s / step_s))
+    core = InsCore(ins_params, 0.0)
+    tr0 = trajectory.truth(track, [0.0])
+    z = np.zeros((1, 3))
+    w0, f0, _, _ = imu.measure(imu_errors, tr0["omega_ib_b"], tr0["f_b"], z, z, step_s)
+    core.set_inputs0(w0[0], f0[0], tr0["alt_m"][0])
+    rec_t, rec_truth, rec_ins = [0.0], [_truth_row(tr0, 0)], [core.outputs()]
+    events = []
+    k = 0
+    while k < n_steps:
+        kb = min(block, n_steps - k)
+        ks = np.arange(k, k + kb)
+        ta, tb = ks * step_s, (ks + 1) * step_s
+        tr = trajectory.truth(track, tb)
+        dth, dv = trajectory.increments(track, ta, tb)
+        w, f, dth, dv = imu.measure(imu_errors, tr["omega_ib_b"], tr["f_b"], dth, dv, step_s)
+        for j in range(kb):
+            core.step(ta[j], step_s, w[j], f[j], dth[j], dv[j], tr["alt_m"][j])
+            events.extend(core.pop_events())
+            if (k + j + 1) % record_every == 0 or k + j + 1 == n_steps:
+                rec_t.append(tb[j])
+                rec_truth.append(_truth_row(tr, j))
+                rec_ins.append(core.outputs())
+        k += kb
+    out = {"t": np.array(rec_t)}
+    for key in ("r_e", "q_be", "alt_m", "lat_rad", "lon_rad", "psi_rad", "theta_rad", "gamma_rad"):
+        out["truth_" + key] = np.array([r[key] for r in rec_truth])
+        out["ins_" + key] = np.array([r[key] for r in rec_ins])
+    for key in ("algorithm_active", "mode", "vertical_form", "substeps"):
+        out["ins_" + key] = np.array([r[key] for r in rec_ins])
+    p = track.p
+    err = errors.errors_from_arrays(out["truth_r_e"], out["truth_q_be"], out["truth_alt_m"],
+                                    out["ins_r_e"], out["ins_q_be"], out["ins_alt_m"],
+                                    errors.grid_normal_e(p.lat0_rad, p.lon0_rad, p.azimuth0_rad))
+    out.update({"err_" + k_: v for k_, v in err.items()})
+    return out, events
+
+
+def _truth_row(tr, j):
+    return {k: (v[j] if np.ndim(v) else v) for k, v in tr.items() if k != "t"}

@@ -1,0 +1,317 @@
+"""The reference ("true") motion: analytic kinematics of the paper's two scenarios.
+
+The object moves along a great circle (the track) through the start point in the direction
+``azimuth0`` (the paper's angle convention: counter-clockwise from north about the up axis, so 0 is
+north). Along the track the central angle ``sigma(t)`` advances with the speed profile; the track
+frame T = (forward, up, right) is carried with it and is smooth through the poles, which is why the
+pole crossing needs no special case here. The body attitude is the track frame turned by the
+Euler-Krylov angles (rocking + the loop's pitch):
+
+    C_b^T = R2(psi_r) R3(theta_r + chi) R1(gamma_r)
+
+- speed: 0 until ``accel_start_s``; then the acceleration is a smooth trapezoid (half-cosine ramps of
+  ``accel_ramp_s``, plateau ``accel_mps2``) ending exactly at ``cruise_speed_mps``;
+- rocking: sinusoids in psi, theta, gamma from ``rock_start_s`` with amplitudes faded in over
+  ``rock_ramp_s`` (a half-cosine window, so rates and accelerations stay continuous);
+- loop: from ``loop_start_s`` the flight-path angle chi runs 0 -> 2 pi in ``loop_duration_s`` with a
+  smooth-trapezoid rate (ramps ``loop_ramp_s``) at constant speed; altitude and track angle are the
+  integrals of ``V sin chi`` and ``V cos chi / (R + h)``, represented by Chebyshev interpolants
+  that are exact to rounding (their convergence is tested against adaptive quadrature).
+
+Everything is vectorised over time; :func:`truth` returns the position, velocity, attitude,
+``omega_ib_b`` and ``f_b`` at any times, :func:`increments` the exact integrals of ``omega_ib_b``
+and ``f_b`` over communication steps (Gauss-Legendre, split at every breakpoint of the profiles, so
+each piece is analytic and the quadrature converges to rounding).
+"""
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.polynomial import Chebyshev
+from numpy.polynomial.legendre import leggauss
+
+from . import earth
+from .rotations import quat_axis, quat_conj, quat_mul, quat_to_dcm, quat_to_euler_krylov
+
+
+@dataclass(frozen=True)
+class TrajectoryParams:
+    earth_radius_m: float = earth.EARTH_RADIUS_M
+    earth_rate_radps: float = earth.EARTH_RATE_RADPS
+    g0_mps2: float = earth.G0_MPS2
+    lat0_rad: float = math.radians(68.0)
+    lon0_rad: float = math.radians(30.0)
+    alt0_m: float = 100.0
+    azimuth0_rad: float = 0.0
+    accel_start_s: float = 1000.0
+    accel_mps2: float = 0.5
+    cruise_speed_mps: float = 1000.0 / 3.6
+    accel_ramp_s: float = 10.0
+    rock_start_s: float = 1000.0
+    rock_ramp_s: float = 60.0
+    rock_psi_amp_rad: float = math.radians(2.0)
+    rock_psi_period_s: float = 12.0
+    rock_theta_amp_rad: float = math.radians(1.5)
+    rock_theta_period_s: float = 8.0
+    rock_gamma_amp_rad: float = math.radians(3.0)
+    rock_gamma_period_s: float = 10.0
+    loop_start_s: float = 1.0e12
+    loop_duration_s: float = 30.0
+    loop_ramp_s: float = 3.0
+
+
+def validate(p):
+    """Raise ValueError naming the parameter for physically impossible settings."""
+    positive = ("earth_radius_m", "g0_mps2", "cruise_speed_mps", "accel_mps2", "accel_ramp_s",
+                "rock_ramp_s", "rock_psi_period_s", "rock_theta_period_s", "rock_gamma_period_s",
+                "loop_duration_s", "loop_ramp_s")
+    for name in positive:
+        v = getattr(p, name)
+        if not (math.isfinite(v) and v > 0.0):
+            raise ValueError(f"parameter {name} = {v!r} must be finite and > 0")
+    for name, v in p.__dict__.items():
+        if not math.isfinite(v):
+            raise ValueError(f"parameter {name} = {v!r} must be finite")
+    if abs(p.lat0_rad) > math.pi / 2:
+        raise ValueError(f"parameter lat0_rad = {p.lat0_rad!r} must lie in [-pi/2, pi/2]")
+    if p.alt0_m <= -p.earth_radius_m:
+        raise ValueError(f"parameter alt0_m = {p.alt0_m!r} is inside the Earth's centre")
+    if p.cruise_speed_mps / p.accel_mps2 < p.accel_ramp_s:
+        raise ValueError(f"accel_ramp_s = {p.accel_ramp_s!r} is longer than the acceleration phase "
+                         f"cruise_speed_mps / accel_mps2 = {p.cruise_speed_mps / p.accel_mps2!r} s")
+    if 2.0 * p.loop_ramp_s > p.loop_duration_s:
+        raise ValueError(f"loop_ramp_s = {p.loop_ramp_s!r} must be at most loop_duration_s / 2")
+    accel_end = p.accel_start_s + p.cruise_speed_mps / p.accel_mps2 + p.accel_ramp_s
+    if p.loop_start_s < 1.0e11 and p.loop_start_s < accel_end:
+        raise ValueError(f"loop_start_s = {p.loop_start_s!r} must come after the acceleration ends "
+                         f"at {accel_end!r} s (the loop is flown at cruise speed)")
+
+
+# ---------------------------------------------------------------------------------------------
+# smooth trapezoid: rate with half-cosine ramps; returns rate, its derivative and two integrals
+
+def smooth_trapezoid(t, t0, ramp, plateau, peak):
+    """Rate r(t) (0 -> peak over ``ramp`` s, ``plateau`` s at peak, back to 0), r', int r, int int r.
+
+    All from t0; closed forms on each piece (checked against quadrature in the tests).
+    """
+    t = np.asarray(t, dtype=float)
+    k = math.pi / ramp
+    c2 = (ramp / math.pi) ** 2
+    half = 0.5 * peak
+    i1 = half * ramp
+    j1 = half * (0.5 * ramp * ramp - 2.0 * c2)
+    i2 = i1 + peak * plateau
+    j2 = j1 + i1 * plateau + 0.5 * peak * plateau * plateau
+    i3 = i2 + half * ramp
+    j3 = j2 + i2 * ramp + half * (0.5 * ramp * ramp + 2.0 * c2)
+    u = t - t0
+    w = u - ramp
+    d = w - plateau
+    a = d - ramp
+    up, pl, dn, af = (u >= 0) & (u < ramp), (w >= 0) & (w < plateau), (d >= 0) & (d < ramp), a >= 0
+    r = np.zeros_like(t)
+    rd = np.zeros_like(t)
+    i = np.zeros_like(t)
+    j = np.zeros_like(t)
+    cu, su = np.cos(k * u), np.sin(k * u)
+    cd, sd = np.cos(k * d), np.sin(k * d)
+    r = np.where(up, half * (1 - cu), np.where(pl, peak, np.where(dn, half * (1 + cd), 0.0)))
+    rd = np.where(up, half * k * su, np.where(dn, -half * k * sd, 0.0))
+    i = np.where(up, half * (u - su / k), np.where(pl, i1 + peak * w,
+                 np.where(dn, i2 + half * (d + sd / k), np.where(af, i3, 0.0))))
+    j = np.where(up, half * (0.5 * u * u + c2 * (cu - 1)),
+                 np.where(pl, j1 + i1 * w + 0.5 * peak * w * w,
+                          np.where(dn, j2 + i2 * d + half * (0.5 * d * d - c2 * (cd - 1)),
+                                   np.where(af, j3 + i3 * a, 0.0))))
+    return r, rd, i, j
+
+
+def fade_in(t, t0, ramp):
+    """Window 0 -> 1 over ``ramp`` s from t0 (half cosine) and its derivative."""
+    u = np.asarray(t, dtype=float) - t0
+    x = np.clip(u / ramp, 0.0, 1.0)
+    w = 0.5 * (1.0 - np.cos(math.pi * x))
+    wd = np.where((u > 0) & (u < ramp), 0.5 * math.pi / ramp * np.sin(math.pi * x), 0.0)
+    return w, wd
+
+
+# ---------------------------------------------------------------------------------------------
+
+@dataclass
+class Track:
+    """Parameters plus everything derived from them once (start frame, loop interpolants)."""
+    p: TrajectoryParams
+    q_t0e: np.ndarray = None
+    breakpoints: tuple = ()
+    loop: list = field(default_factory=list)   # [(t_a, t_b, cheb_h, cheb_sigma)]
+    loop_end_h: float = 0.0
+    loop_end_sigma: float = 0.0
+    loop_end_s_track: float = 0.0
+
+    def __post_init__(self):
+        p = self.p
+        validate(p)
+        self.mu = p.g0_mps2 * p.earth_radius_m ** 2
+        self.q_t0e = quat_mul(earth.q_n_e(p.lat0_rad, p.lon0_rad), quat_axis(2, p.azimuth0_rad))
+        c = quat_to_dcm(self.q_t0e)
+        self.d0, self.u0, self.n0 = c[:, 0].copy(), c[:, 1].copy(), c[:, 2].copy()
+        self.acc_plateau = p.cruise_speed_mps / p.accel_mps2 - p.accel_ramp_s
+        self.loop_peak = 2.0 * math.pi / (p.loop_duration_s - p.loop_ramp_s)
+        self.loop_plateau = p.loop_duration_s - 2.0 * p.loop_ramp_s
+        a0 = p.accel_start_s
+        bps = [a0, a0 + p.accel_ramp_s, a0 + p.accel_ramp_s + self.acc_plateau,
+               a0 + 2 * p.accel_ramp_s + self.acc_plateau, p.rock_start_s, p.rock_start_s + p.rock_ramp_s]
+        self.has_loop = p.loop_start_s < 1.0e11
+        if self.has_loop:
+            l0 = p.loop_start_s
+            segs = [l0, l0 + p.loop_ramp_s, l0 + p.loop_ramp_s + self.loop_plateau, l0 + p.loop_duration_s]
+            bps += segs
+            self._build_loop(segs)
+        self.breakpoints = tuple(sorted(set(bps)))
+
+    # -- loop: h and sigma as Chebyshev interpolants of their analytic rates, piece by piece
+    def _build_loop(self, segs, degree=80):
+        p = self.p
+        v = p.cruise_speed_mps
+        r0 = p.earth_radius_m
+        h_start = p.alt0_m
+        _, _, _, s_l0 = smooth_trapezoid(segs[0], p.accel_start_s, p.accel_ramp_s, self.acc_plateau, p.accel_mps2)
+        sig_start = float(s_l0) / (r0 + p.alt0_m)
+        self.loop = []
+        for ta, tb in zip(segs[:-1], segs[1:]):
+            chi = lambda t: self._chi(t)[0]
+            hdot = Chebyshev.interpolate(lambda t: v * np.sin(chi(t)), degree, domain=[ta, tb])
+            h = hdot.integ(lbnd=ta, k=h_start)
+            sdot = Chebyshev.interpolate(lambda t: v * np.cos(chi(t)) / (r0 + h(t)), degree, domain=[ta, tb])
+            sig = sdot.integ(lbnd=ta, k=sig_start)
+            self.loop.append((ta, tb, h, sig))
+            h_start, sig_start = float(h(tb)), float(sig(tb))
+        self.loop_end_h, self.loop_end_sigma = h_start, sig_start
+        self.loop_end_s_track = float(smooth_trapezoid(segs[-1], p.accel_start_s, p.accel_ramp_s,
+                                                       self.acc_plateau, p.accel_mps2)[3])
+
+    def _chi(self, t):
+        p = self.p
+        if not self.has_loop:
+            z = np.zeros_like(np.asarray(t, dtype=float))
+            return z, z, z
+        r, rd, i, _ = smooth_trapezoid(t, p.loop_start_s, p.loop_ramp_s, self.loop_plateau, self.loop_peak)
+        return i, r, rd
+
+    # -- path: (sigma, sigma', sigma'', h, h', h'') at times t
+    def path(self, t):
+        p = self.p
+        t = np.asarray(t, dtype=float)
+        a, _, v, s = smooth_trapezoid(t, p.accel_start_s, p.accel_ramp_s, self.acc_plateau, p.accel_mps2)
+        rho0 = p.earth_radius_m + p.alt0_m
+        sig, sd, sdd = s / rho0, v / rho0, a / rho0
+        h, hd, hdd = np.full_like(t, p.alt0_m), np.zeros_like(t), np.zeros_like(t)
+        if self.has_loop:
+            end = self.loop[-1][1]
+            after = t >= end
+            rho_e = p.earth_radius_m + self.loop_end_h
+            sig = np.where(after, self.loop_end_sigma + (s - self.loop_end_s_track) / rho_e, sig)
+            sd = np.where(after, v / rho_e, sd)
+            sdd = np.where(after, a / rho_e, sdd)
+            h = np.where(after, self.loop_end_h, h)
+            chi, chid, _ = self._chi(t)
+            vc = p.cruise_speed_mps
+            for ta, tb, hc, sc in self.loop:
+                m = (t >= ta) & (t < tb)
+                if not m.any():
+                    continue
+                tm = t[m]
+                hm = hc(tm)
+                sc_, cc_ = np.sin(chi[m]), np.cos(chi[m])
+                rho = p.earth_radius_m + hm
+                h[m], hd[m], hdd[m] = hm, vc * sc_, vc * cc_ * chid[m]
+                sig[m] = sc(tm)
+                sd[m] = vc * cc_ / rho
+                sdd[m] = (-vc * sc_ * chid[m] * rho - vc * cc_ * hd[m]) / (rho * rho)
+        return sig, sd, sdd, h, hd, hdd
+
+    def rocking(self, t):
+        """Euler-Krylov angles of the body in the track frame and their rates (rad, rad/s)."""
+        p = self.p
+        w, wd = fade_in(t, p.rock_start_s, p.rock_ramp_s)
+        u = np.asarray(t, dtype=float) - p.rock_start_s
+        out = []
+        for amp, per in ((p.rock_psi_amp_rad, p.rock_psi_period_s), (p.rock_theta_amp_rad, p.rock_theta_period_s),
+                         (p.rock_gamma_amp_rad, p.rock_gamma_period_s)):
+            om = 2.0 * math.pi / per
+            sn, cs = np.sin(om * u), np.cos(om * u)
+            out.append((amp * w * sn, amp * (wd * sn + w * om * cs)))
+        chi, chid, _ = self._chi(t)
+        (psi, psid), (th, thd), (ga, gad) = out
+        return psi, psid, th + chi, thd + chid, ga, gad
+
+
+def truth(track, t):
+    """Reference state at times ``t`` (array): dict of arrays (names as the Trajectory FMU outputs)."""
+    p = track.p
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    sig, sd, sdd, h, hd, hdd = track.path(t)
+    psi, psid, th, thd, ga, gad = track.rocking(t)
+    rho = p.earth_radius_m + h
+    q_te = quat_mul(track.q_t0e, quat_axis(3, -sig))
+    q_bt = quat_mul(quat_mul(quat_axis(2, psi), quat_axis(3, th)), quat_axis(1, ga))
+    q_be = quat_mul(q_te, q_bt)
+    c_te = quat_to_dcm(q_te)
+    c_bt = quat_to_dcm(q_bt)
+    U = p.earth_rate_radps
+    u_t = U * c_te[:, 2, :]                      # Earth rate in T axes: C_e^T (0, 0, U)
+    # relative rate body/T in T axes from the Euler-Krylov rates (docs/conventions.md)
+    sp, cp, st, ct = np.sin(psi), np.cos(psi), np.sin(th), np.cos(th)
+    w_tb = np.stack((thd * sp + gad * ct * cp, psid + gad * st, thd * cp - gad * ct * sp), axis=-1)
+    w_et = np.stack((0 * sd, 0 * sd, -sd), axis=-1)
+    omega_t = u_t + w_et + w_tb
+    omega_b = np.einsum("nji,nj->ni", c_bt, omega_t)
+    # kinematics in T axes (forward, up, right): r = rho u
+    r_t = np.stack((0 * rho, rho, 0 * rho), axis=-1)
+    v_t = np.stack((rho * sd, hd, 0 * rho), axis=-1)
+    a_t = np.stack((2 * hd * sd + rho * sdd, hdd - rho * sd * sd, 0 * rho), axis=-1)
+    a_i = a_t + 2.0 * np.cross(u_t, v_t) + np.cross(u_t, np.cross(u_t, r_t))
+    f_t = a_i + np.stack((0 * rho, track.mu / rho ** 2, 0 * rho), axis=-1)
+    f_b = np.einsum("nji,nj->ni", c_bt, f_t)
+    r_e = np.einsum("nij,nj->ni", c_te, r_t)
+    v_e = np.einsum("nij,nj->ni", c_te, v_t)
+    lat, lon, _ = earth.geo_from_ecef(r_e, p.earth_radius_m)
+    q_bn = quat_mul(quat_conj(earth.q_n_e(lat, lon)), q_be)
+    e_psi, e_th, e_ga = quat_to_euler_krylov(q_bn)
+    return {"t": t, "lat_rad": lat, "lon_rad": lon, "alt_m": h, "r_e": r_e, "v_e": v_e, "q_be": q_be,
+            "psi_rad": e_psi, "theta_rad": e_th, "gamma_rad": e_ga, "omega_ib_b": omega_b, "f_b": f_b}
+
+
+_GL_X, _GL_W = leggauss(8)
+
+
+def _gl_integrate(track, ta, tb):
+    """Integrals of omega_ib_b and f_b over [ta, tb] (arrays) by 8-point Gauss-Legendre."""
+    half = 0.5 * (tb - ta)
+    nodes = (0.5 * (ta + tb))[:, None] + half[:, None] * _GL_X[None, :]
+    tr = truth(track, nodes.ravel())
+    n = len(ta)
+    w = (half[:, None] * _GL_W[None, :])[..., None]
+    dth = (tr["omega_ib_b"].reshape(n, len(_GL_X), 3) * w).sum(axis=1)
+    dv = (tr["f_b"].reshape(n, len(_GL_X), 3) * w).sum(axis=1)
+    return dth, dv
+
+
+def increments(track, t_start, t_end):
+    """Exact integrals of omega_ib_b [rad] and f_b [m/s] over each [t_start_i, t_end_i].
+
+    Intervals that contain a breakpoint of the profiles are split there, so every quadrature
+    sees an analytic integrand and the 8-point rule is exact to rounding (tested).
+    """
+    ta = np.atleast_1d(np.asarray(t_start, dtype=float))
+    tb = np.atleast_1d(np.asarray(t_end, dtype=float))
+    dth, dv = _gl_integrate(track, ta, tb)
+    for bp in track.breakpoints:
+        inside = np.nonzero((ta < bp) & (bp < tb))[0]
+        for i in inside:
+            cuts = [ta[i]] + [b for b in track.breakpoints if ta[i] < b < tb[i]] + [tb[i]]
+            a, b = np.array(cuts[:-1]), np.array(cuts[1:])
+            d1, d2 = _gl_integrate(track, a, b)
+            dth[i], dv[i] = d1.sum(axis=0), d2.sum(axis=0)
+    return dth, dv
