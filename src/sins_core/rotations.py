@@ -95,10 +95,20 @@ def quat_to_euler_krylov(v):
     separable and the split returned is the one atan2 gives (finite, never NaN).
     """
     v0, v1, v2, v3 = v[..., 0], v[..., 1], v[..., 2], v[..., 3]
+    s = 2.0 * (v1 * v2 + v0 * v3)
     psi = np.arctan2(2.0 * (v0 * v2 - v1 * v3), v0 * v0 + v1 * v1 - v2 * v2 - v3 * v3)
-    theta = np.arcsin(np.clip(2.0 * (v1 * v2 + v0 * v3), -1.0, 1.0))
+    theta = np.arcsin(np.clip(s, -1.0, 1.0))
     gamma = np.arctan2(2.0 * (v0 * v1 - v2 * v3), v0 * v0 + v2 * v2 - v1 * v1 - v3 * v3)
-    return psi, theta, gamma
+    return _gimbal_lock(psi, theta, gamma, s, 2.0 * (v1 * v3 + v0 * v2), v0 * v0 - v1 * v1 - v2 * v2 + v3 * v3)
+
+
+def _gimbal_lock(psi, theta, gamma, s, c02, c22):
+    """At |theta| = 90 deg only psi +- gamma is defined: report gamma = 0 and the psi that keeps the
+    rotation (from C02 = sin psi, C22 = cos psi), instead of the arbitrary split of atan2(0, 0)."""
+    lock = np.abs(s) >= 1.0 - 1e-14
+    if not np.any(lock):
+        return psi, theta, gamma
+    return np.where(lock, np.arctan2(c02, c22), psi), theta, np.where(lock, 0.0, gamma)
 
 
 def dcm_to_euler_krylov(c):
@@ -106,7 +116,7 @@ def dcm_to_euler_krylov(c):
     psi = np.arctan2(-c[..., 2, 0], c[..., 0, 0])
     theta = np.arcsin(np.clip(c[..., 1, 0], -1.0, 1.0))
     gamma = np.arctan2(-c[..., 1, 2], c[..., 1, 1])
-    return psi, theta, gamma
+    return _gimbal_lock(psi, theta, gamma, c[..., 1, 0], c[..., 0, 2], c[..., 2, 2])
 
 
 def rot_axis(axis, angle):

@@ -1,0 +1,31 @@
+# The two set-up commands (README): `make run` and `make test`. Each creates .venv and installs
+# the project with its pinned dependencies; nothing needs to be installed by hand.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.sins-fmu-installed
+
+.PHONY: run test build bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+build: $(STAMP)
+	$(VENV)/bin/sins-fmu build
+
+# main job on the embedded defaults: FMUs, SSP archives, both paper scenarios with ideal sensors
+run: build
+	$(VENV)/bin/sins-fmu run ssp/pole_crossing.ssp --ssv ssp/ideal_sensors.ssv --out results/pole_crossing_ideal
+	$(VENV)/bin/sins-fmu run ssp/loop.ssp --ssv ssp/ideal_sensors.ssv --out results/loop_ideal
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+bench: build
+	$(PY) bench/bench_master.py
+
+clean:
+	rm -rf fmus/*.fmu ssp/*.ssp results
