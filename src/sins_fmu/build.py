@@ -1,0 +1,169 @@
+"""Build the FMUs (``fmus/Trajectory.fmu``, ``fmus/Imu.fmu``, ``fmus/Ins.fmu``) with pythonfmu.
+
+Each FMU bundles ``src/sins_core``, ``src/fmu_adapter`` (without ``__pycache__``) and a generated
+``<name>_bundle_id.py`` holding the content hash of those two packages (see
+:mod:`fmu_adapter.bundle`). An FMU is rebuilt only if it is missing or older than one of its
+sources (slave script, bundled packages, this file), or with ``force``. It is written to a
+temporary file, validated with fmpy and only then renamed, so a failed build leaves the old FMU
+(or none) in place.
+
+    python -m sins_fmu.build [--force] [--dest DIR] [Trajectory Imu Ins]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+from typing import Iterable, Optional
+
+ROOT = Path(__file__).resolve().parents[2]  # repository root (parent of src/)
+SRC = ROOT / "src"
+DEFAULT_DEST = ROOT / "fmus"
+
+#: model class name (= FMU file name and modelIdentifier) -> slave script
+SLAVES = {
+    "Trajectory": SRC / "trajectory_fmu" / "trajectory_slave.py",
+    "Imu": SRC / "imu_fmu" / "imu_slave.py",
+    "Ins": SRC / "ins_fmu" / "ins_slave.py",
+}
+PACKAGES = (SRC / "sins_core", SRC / "fmu_adapter")
+
+log = logging.getLogger(__name__)
+
+
+def _ensure_src_on_path():
+    if str(SRC) not in sys.path:  # src/ is not an installed package (the slaves import from it)
+        sys.path.insert(0, str(SRC))
+
+
+class BuildError(RuntimeError):
+    """An FMU could not be built or does not validate."""
+
+
+def _files(paths: Iterable[Path]):
+    for p in paths:
+        p = Path(p)
+        if p.is_dir():
+            yield from (f for f in p.rglob("*") if f.is_file() and "__pycache__" not in f.parts)
+        else:
+            yield p
+
+
+def _needs_build(fmu: Path, sources: Iterable[Path]) -> bool:
+    if not fmu.exists():
+        return True
+    built = fmu.stat().st_mtime
+    return any(f.stat().st_mtime > built for f in _files(sources))
+
+
+@contextlib.contextmanager
+def _isolated_imports(extra_path: list, module_names: list, packages: list):
+    """Let the builder import the slave (it imports it into this process), then undo: restore
+    sys.path and drop the slave, the id module and the bundled packages if the build imported
+    them, so that a later in-process FMU instance imports them from its own resources folder and
+    a rebuild does not reuse a stale module."""
+    saved_path, before = list(sys.path), set(sys.modules)
+    for name in module_names:
+        sys.modules.pop(name, None)
+    sys.path[:0] = [str(p) for p in extra_path if str(p) not in sys.path]
+    try:
+        yield
+    finally:
+        sys.path[:] = saved_path
+        for name in module_names:
+            sys.modules.pop(name, None)
+        for name in set(sys.modules) - before:
+            if name.split(".")[0] in packages:
+                del sys.modules[name]
+
+
+def build_fmu(script, name: str, dest=DEFAULT_DEST, packages: Iterable = PACKAGES,
+              force: bool = False) -> Path:
+    """Build ``dest/<name>.fmu`` from ``script`` (whose model class must be ``name``), bundling the
+    package directories ``packages`` and ``<name.lower()>_bundle_id.py``; return its path."""
+    _ensure_src_on_path()
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+    from pythonfmu.builder import FmuBuilder
+
+    from fmu_adapter import bundle
+    from sins_fmu.fileio import atomic_path
+
+    script, dest = Path(script).resolve(), Path(dest)
+    packages = [Path(p).resolve() for p in packages]
+    fmu = dest / f"{name}.fmu"
+    for p in [script, *packages]:
+        if not p.exists():
+            raise BuildError(f"{name}: missing source {p}")
+    if not force and not _needs_build(fmu, [script, *packages, Path(__file__)]):
+        log.info("%s is up to date", fmu)
+        return fmu
+
+    id_module = f"{name.lower()}_bundle_id"
+    if id_module not in script.read_text():  # else the bundle check would silently be skipped
+        raise BuildError(f"{name}: {script} must import {id_module} and call check_bundle(BUNDLE_HASH)")
+    bundle.clear_cache()  # sources may have changed since this process hashed them
+    with tempfile.TemporaryDirectory(prefix="sins_fmu_build_") as tmp:
+        tmp = Path(tmp)
+        staged = [shutil.copytree(p, tmp / "pkgs" / p.name,
+                                  ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+                  for p in packages]
+        digest = bundle.bundle_hash(staged)  # hash exactly what goes into the FMU
+        id_file = tmp / "id" / f"{id_module}.py"
+        id_file.parent.mkdir()
+        id_file.write_text(bundle.bundle_id_source(digest, [p.name for p in packages]))
+
+        # the builder imports the slave here: it needs the packages' parents and the id module
+        extra = [id_file.parent, *{p.parent for p in packages}]
+        with _isolated_imports(extra, [script.stem, id_module], [p.name for p in packages]), \
+                atomic_path(fmu, suffix=".fmu") as part:
+            try:
+                FmuBuilder.build_FMU(script, dest=part, project_files=[*staged, id_file])
+            except Exception as e:
+                raise BuildError(f"{name}: pythonfmu failed to build {script}: {e}") from e
+            md = read_model_description(str(part))
+            if md.coSimulation.modelIdentifier != name:
+                raise BuildError(f"{name}: {script} defines model class "
+                                 f"{md.coSimulation.modelIdentifier!r}, expected {name!r}")
+            problems = validate_fmu(str(part))
+            if problems:
+                raise BuildError(f"{name}: the FMU does not validate:\n  " + "\n  ".join(problems))
+    log.info("built %s (bundle %s)", fmu, digest[:16])
+    return fmu
+
+
+def build_fmus(dest=DEFAULT_DEST, only: Optional[Iterable[str]] = None,
+               force: bool = False) -> dict:
+    """Build the selected FMUs (default: all of ``SLAVES``; names are case-insensitive) into
+    ``dest``; return ``{name: path}``."""
+    by_lower = {n.lower(): n for n in SLAVES}
+    names = list(SLAVES) if only is None else []
+    for n in only or ():
+        if n.lower() not in by_lower:
+            raise BuildError(f"unknown FMU {n!r}; choose from {', '.join(SLAVES)}")
+        names.append(by_lower[n.lower()])
+    return {n: build_fmu(SLAVES[n], n, dest, PACKAGES, force) for n in names}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sins_fmu.build", description=__doc__.split("\n")[0])
+    parser.add_argument("names", nargs="*", metavar="NAME", help=f"FMUs to build ({', '.join(SLAVES)}); default all")
+    parser.add_argument("--dest", default=str(DEFAULT_DEST), help="output directory (default: %(default)s)")
+    parser.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    try:
+        build_fmus(args.dest, args.names or None, args.force)
+    except BuildError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,90 @@
+import sys
+from pathlib import Path
+
+# src/ is not installed as a package yet
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+
+# --------------------------------------------------------------------------------------------
+# FMU / SSP fixtures for tests/test_ssp.py, test_master.py, test_cli.py
+
+import pytest  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SLAVE_SCRIPTS = [ROOT / "src" / "trajectory_fmu" / "trajectory_slave.py",
+                 ROOT / "src" / "imu_fmu" / "imu_slave.py",
+                 ROOT / "src" / "ins_fmu" / "ins_slave.py"]
+
+
+@pytest.fixture(scope="session")
+def real_fmus():
+    """``{component: path}`` of the real FMUs, built once per session by build_fmus()."""
+    missing = [str(p) for p in SLAVE_SCRIPTS if not p.is_file()]
+    if missing:  # TEMP-SKIP: until all slave scripts exist (the lead removes this skip)
+        pytest.skip(f"slave scripts not written yet: {missing}")
+    import sins_core.errors  # noqa: F401 - the FMUs share this process's sins_core (bundle check)
+    from sins_fmu.build import build_fmus
+
+    return build_fmus()
+
+
+@pytest.fixture(scope="session")
+def real_ssp(real_fmus, tmp_path_factory):
+    """A built project tree (ssp/*.ssv, ssp/system.ssd, ssp/*.ssp) from the real FMUs and the
+    real scenarios, in a temporary root; returns that root."""
+    from sins_fmu.ssp import build_all
+
+    root = tmp_path_factory.mktemp("project")
+    build_all(root=root, fmus=real_fmus)
+    return root
+
+
+@pytest.fixture(scope="session")
+def stub_fmus(tmp_path_factory):
+    """Small test-only FMUs with the architecture's ports (tests/stubs); the Ins stub fails on
+    purpose at ``fail_at_s`` and switches algorithm at ``switch_time_s``."""
+    sys.path.insert(0, str(Path(__file__).parent / "stubs"))
+    from build_stubs import build_stub_fmus
+
+    return build_stub_fmus(tmp_path_factory.mktemp("stub_fmus"))
+
+
+@pytest.fixture(scope="session")
+def stub_ssp(stub_fmus, tmp_path_factory):
+    """An SSP of the stub FMUs with a bound parameter set per component (incl. a String)."""
+    from sins_fmu.ssp import build_ssp, write_ssv
+
+    d = tmp_path_factory.mktemp("stub_ssp")
+    files = {
+        "Trajectory": write_ssv(d / "stub_Trajectory.ssv", {"lat0_rad": 0.7, "alt0_m": 50.0}),
+        "Imu": write_ssv(d / "stub_Imu.ssv", {"seed": 3}),
+        "Ins": write_ssv(d / "stub_Ins.ssv", {"algorithm": "switching", "lat0_rad": 0.7,
+                                              "align_end_s": 0.5, "switch_time_s": 1.5}),
+    }
+    return build_ssp(d / "stub.ssp", stub_fmus, files, stop_time=3.0, step=0.01, name="stub")
+
+
+class FakeErrors:
+    """Stand-in for sins_core.errors on the stub FMUs: plain differences, same keys."""
+
+    @staticmethod
+    def grid_normal_e(lat0, lon0, az0):
+        import numpy as np
+
+        return np.array([np.cos(lat0) * np.cos(lon0), np.cos(lat0) * np.sin(lon0), np.sin(lat0)])
+
+    @staticmethod
+    def navigation_errors(truth, ins, grid_normal):
+        import numpy as np
+
+        d = {k: np.asarray(ins[k]) - np.asarray(truth[k]) for k in
+             ("r_e_x_m", "r_e_y_m", "r_e_z_m", "alt_m", "q_be_1", "q_be_2", "q_be_3")}
+        return {"pitch_deg": np.degrees(d["q_be_1"]), "roll_deg": np.degrees(d["q_be_2"]),
+                "heading_deg": np.degrees(d["q_be_3"]), "north_m": d["r_e_z_m"],
+                "east_m": d["r_e_y_m"], "horizontal_m": np.hypot(d["r_e_z_m"], d["r_e_y_m"]),
+                "alt_m": d["alt_m"]}
+
+
+@pytest.fixture
+def fake_errors():
+    return FakeErrors
