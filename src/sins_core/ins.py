@@ -35,8 +35,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from . import dopri, earth, reconstruct
-from .rotations import (euler_krylov_to_quat, quat_axis, quat_conj, quat_mul, quat_to_dcm,
-                        quat_to_euler_krylov)
+from .rotations import (dcm_s, euler_krylov_s, euler_krylov_to_q_s, euler_krylov_to_quat, qaxis_s, qconj_s,
+                        qmul_s, quat_axis, quat_conj, quat_mul, quat_to_dcm, quat_to_euler_krylov)
 
 EULER, QUATERNION = 1, 2
 ALIGNMENT, NAVIGATION = 1, 2
@@ -178,8 +178,8 @@ class InsCore:
     def _lat(self):
         if self.form == EULER:
             return float(self.y[3])
-        c = quat_to_dcm(self.y[4:8])
-        return math.atan2(c[0, 1], math.hypot(c[1, 1], c[2, 1]))
+        c = dcm_s(self.y[4:8].tolist())
+        return math.atan2(c[1], math.hypot(c[4], c[7]))
 
     def _pitch(self):
         if self.form == EULER:
@@ -265,12 +265,13 @@ class InsCore:
         omega1 = np.asarray(omega1, float)
         f1 = np.asarray(f1, float)
         w0, f0, ha0 = self.cur
+        missing_start = self.prev is None and not (np.any(w0) or np.any(f0))
         if self.prev is not None and abs(self.prev[5] - h_step) <= 1e-12 * h_step:
             wm, fm, ham, dthm, dvm, _ = self.prev
             cw = reconstruct.rate_poly_quintic(dthm, dtheta, wm, w0, omega1, h_step)
             cf = reconstruct.rate_poly_quintic(dvm, dv, fm, f0, f1, h_step)
             ch = reconstruct.value_poly([ham], [ha0], [h_aid1], True)
-        elif not (np.any(w0) or np.any(f0)):
+        elif missing_start:
             # no samples were given at the start (a master that does not propagate connections
             # during initialization): constant rates from the increments for this first step
             z = np.zeros((4, 3))
@@ -314,7 +315,9 @@ class InsCore:
             # keep both quaternions unit: the ODE preserves the norm, the integrator only to tolerance
             self.y[0:4] /= math.sqrt(float(self.y[0:4] @ self.y[0:4]))
             self.y[4:8] /= math.sqrt(float(self.y[4:8] @ self.y[4:8]))
-        self.prev = (w0, f0, ha0, np.asarray(dtheta, float).copy(), np.asarray(dv, float).copy(), h_step)
+        # samples that were never given must not shape the next step's polynomials either
+        self.prev = None if missing_start else (w0, f0, ha0, np.asarray(dtheta, float).copy(),
+                                                 np.asarray(dv, float).copy(), h_step)
         self.cur = (omega1.copy(), f1.copy(), float(h_aid1))
         if self.mode == ALIGNMENT and self.t >= p.align_end_s - 1e-9:
             self._enter_navigation()
@@ -480,30 +483,44 @@ class InsCore:
 
     # ------------------------------------------------------------------ outputs
     def outputs(self):
-        """Navigation solution at self.t as a dict (names as the Ins FMU outputs)."""
+        """Navigation solution at self.t as a dict (names as the Ins FMU outputs); scalar maths."""
         p = self.p
         t = self.t
+        U = p.earth_rate_radps
+        y = self.y.tolist()
         if self.form == EULER:
-            psi_c, th, ga, phi, lam, kap, v1, v3, h, vu = self.y
-            q_bc = euler_krylov_to_quat(psi_c, th, ga)
-            q_ce = quat_mul(earth.q_n_e(phi, lam), quat_axis(2, kap))
+            psi_c, th, ga, phi, lam, kap, v1, v3, h, vu = y
+            q_bc = euler_krylov_to_q_s(psi_c, th, ga)
+            q_ce = qmul_s(_q_ne_s(phi, lam), qaxis_s(2, kap))
             psi_free = psi_c
         else:
-            q_bc = self.y[0:4]
-            q_ce = quat_mul(earth.q_x_e(t, p.earth_rate_radps), self.y[4:8])
-            v1, v3, h, vu = self.y[8:12]
-            psi_free = quat_to_euler_krylov(q_bc)[0]
-        c_ce = quat_to_dcm(q_ce)
+            q_bc = tuple(y[0:4])
+            q_ce = qmul_s(qmul_s(qaxis_s(3, -U * t), _Q_X0_E), tuple(y[4:8]))
+            v1, v3, h, vu = y[8:12]
+            psi_free = euler_krylov_s(q_bc)[0]
+        c = dcm_s(q_ce)
         r = p.earth_radius_m + h
-        r_e = r * c_ce[:, 1]
-        v_e = c_ce @ np.array([v1, vu, v3])
-        lat, lon, _ = earth.geo_from_ecef(r_e, p.earth_radius_m)
-        q_be = quat_mul(q_ce, q_bc)
-        q_ne = earth.q_n_e(lat, lon)
-        psi, th, ga = quat_to_euler_krylov(quat_mul(quat_conj(q_ne), q_be))
-        v_n = quat_to_dcm(q_ne).T @ v_e
-        return {"lat_rad": float(lat), "lon_rad": float(lon), "alt_m": float(h), "r_e": r_e, "v_e": v_e,
-                "v_north_mps": float(v_n[0]), "v_up_mps": float(v_n[1]), "v_east_mps": float(v_n[2]),
-                "q_be": q_be, "psi_rad": float(psi), "theta_rad": float(th), "gamma_rad": float(ga),
-                "psi_free_rad": float(psi_free), "algorithm_active": self.form, "mode": self.mode,
+        r_e = (r * c[1], r * c[4], r * c[7])
+        v_e = (c[0] * v1 + c[1] * vu + c[2] * v3, c[3] * v1 + c[4] * vu + c[5] * v3,
+               c[6] * v1 + c[7] * vu + c[8] * v3)
+        lat = math.atan2(r_e[2], math.hypot(r_e[0], r_e[1]))
+        lon = math.atan2(r_e[1], r_e[0])
+        q_be = qmul_s(q_ce, q_bc)
+        q_ne = _q_ne_s(lat, lon)
+        psi, th, ga = euler_krylov_s(qmul_s(qconj_s(q_ne), q_be))
+        n = dcm_s(q_ne)
+        v_n = (n[0] * v_e[0] + n[3] * v_e[1] + n[6] * v_e[2], n[1] * v_e[0] + n[4] * v_e[1] + n[7] * v_e[2],
+               n[2] * v_e[0] + n[5] * v_e[1] + n[8] * v_e[2])
+        return {"lat_rad": lat, "lon_rad": lon, "alt_m": h, "r_e": np.array(r_e), "v_e": np.array(v_e),
+                "v_north_mps": v_n[0], "v_up_mps": v_n[1], "v_east_mps": v_n[2],
+                "q_be": np.array(q_be), "psi_rad": psi, "theta_rad": th, "gamma_rad": ga,
+                "psi_free_rad": psi_free, "algorithm_active": self.form, "mode": self.mode,
                 "vertical_form": self.vertical_form, "status": self.status, "substeps": self.substeps}
+
+
+_Q_X0_E = tuple(earth.Q_X0_E.tolist())
+
+
+def _q_ne_s(lat, lon):
+    """Scalar :func:`sins_core.earth.q_n_e`."""
+    return qmul_s(qmul_s(qaxis_s(3, lon), qaxis_s(2, -lat)), _Q_X0_E)
