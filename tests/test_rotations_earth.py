@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from sins_core import earth
-from sins_core.rotations import (dcm_to_euler_krylov, dcm_to_quat, euler_krylov_to_quat, quat_axis, quat_conj,
+from sins_core.rotations import (dcm_to_euler_krylov, dcm_to_quat, euler_krylov_to_quat, quat_conj,
                                  quat_mul, quat_to_dcm, quat_to_euler_krylov, quat_to_rotvec, rot_axis,
                                  rotvec_to_quat)
 
