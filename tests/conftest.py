@@ -11,17 +11,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-SLAVE_SCRIPTS = [ROOT / "src" / "trajectory_fmu" / "trajectory_slave.py",
-                 ROOT / "src" / "imu_fmu" / "imu_slave.py",
-                 ROOT / "src" / "ins_fmu" / "ins_slave.py"]
 
 
 @pytest.fixture(scope="session")
 def real_fmus():
     """``{component: path}`` of the real FMUs, built once per session by build_fmus()."""
-    missing = [str(p) for p in SLAVE_SCRIPTS if not p.is_file()]
-    if missing:  # TEMP-SKIP: until all slave scripts exist (the lead removes this skip)
-        pytest.skip(f"slave scripts not written yet: {missing}")
     import sins_core.errors  # noqa: F401 - the FMUs share this process's sins_core (bundle check)
     from sins_fmu.build import build_fmus
 

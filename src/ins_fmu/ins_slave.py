@@ -108,5 +108,5 @@ class Ins(SpecSlave):
         finally:
             self.i[self.IIDX["status"]] = self.core.status
         for te, what in self.core.pop_events():
-            self.log(f"t = {te:.2f} s: {what}")
+            self.log(f"t = {te!r} s: {what}")
         self._write()

@@ -1,0 +1,181 @@
+"""SSP archives: build (atomically, validated) and extract (safely).
+
+``build_ssp`` writes SystemStructure.ssd, ``resources/<Component>.fmu`` and the bound
+``resources/*.ssv`` into a temporary file, validates it (schemas + ``fmpy.ssp.ssd.read_ssd``)
+and only then renames it. ``extract_ssp`` refuses absolute paths, ``..``, symlinks, corrupt or
+truncated zips and missing component / parameter-set resources, naming archive and entry.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import stat
+import tempfile
+import zipfile
+import zlib
+from pathlib import Path, PurePosixPath
+from typing import Iterable, Mapping
+
+from .errors import SspError
+from .fileio import atomic_path
+from .sspxml import NS, _parse_xml, _to_bytes
+from .modeldesc import SETTABLE_CAUSALITIES, model_variables, variable_type
+from .ssv import read_ssv
+from .ssd import (DEFAULT_STEP_S, SSD_FILE, Connection, _resolve_relative, make_ssd,
+                  validate_ssd)
+
+
+_FIXED_DATE = (2000, 1, 1, 0, 0, 0)  # reproducible archives
+
+
+def _add_file(zf: zipfile.ZipFile, arcname: str, data: bytes, compress: bool) -> None:
+    info = zipfile.ZipInfo(arcname, date_time=_FIXED_DATE)
+    info.external_attr = (stat.S_IFREG | 0o644) << 16
+    info.compress_type = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
+    zf.writestr(info, data)
+
+
+def build_ssp(out_path, fmus: Mapping[str, object], ssv_files: Mapping[str, object],
+              stop_time: float | None, step: float | None = DEFAULT_STEP_S,
+              name: str | None = None, start_time: float = 0.0,
+              connections: Iterable[Connection] | None = None) -> Path:
+    """Build an SSP archive atomically and validate it; return its path.
+
+    fmus       ``{component: FMU path}`` -> ``resources/<component>.fmu``
+    ssv_files  ``{component: SSV path or [paths]}``: parameter sets bound to that component,
+               names relative to the component -> ``resources/<file name>``
+    The archive holds ``SystemStructure.ssd`` (DefaultExperiment start/stop, step size
+    annotation, typed connectors, one binding per bound SSV).
+    """
+    out_path = Path(out_path)
+    name = name or out_path.stem
+    fmus = {c: Path(p) for c, p in fmus.items()}
+    for comp, p in fmus.items():
+        if not p.is_file():
+            raise SspError(f"build_ssp {out_path}: FMU of {comp} not found: {p}")
+    variables = {c: model_variables(p) for c, p in fmus.items()}
+
+    resources: dict[str, Path] = {}
+    bindings: dict[str, list[str]] = {}
+    bound: dict[str, list[str]] = {}
+    for comp, files in ssv_files.items():
+        if comp not in fmus:
+            raise SspError(f"build_ssp {out_path}: parameter set for unknown component {comp!r}")
+        files = [files] if isinstance(files, (str, os.PathLike)) else list(files)
+        for f in files:
+            f = Path(f)
+            arc = f"resources/{f.name}"
+            if arc in resources and resources[arc] != f:
+                raise SspError(f"build_ssp {out_path}: two parameter sets named {f.name!r}")
+            params = read_ssv(f)
+            for pname, p in params.items():
+                var = variables[comp].get(pname)
+                if var is None:
+                    raise SspError(f"{f}: {comp} has no parameter {pname!r}")
+                if var.causality not in SETTABLE_CAUSALITIES:
+                    raise SspError(f"{f}: {comp}.{pname} is {var.causality}, not a parameter")
+                if p.type != variable_type(var) and not (p.type == "Integer"
+                                                         and variable_type(var) == "Real"):
+                    raise SspError(f"{f}: {comp}.{pname} is {variable_type(var)}, "
+                                   f"the set gives {p.type}")
+                if pname not in bound.setdefault(comp, []):
+                    bound[comp].append(pname)
+            resources[arc] = f
+            bindings.setdefault(comp, []).append(arc)
+
+    ssd = make_ssd(name, fmus, connections=connections, bindings=bindings,
+                   bound_parameters=bound, start_time=start_time, stop_time=stop_time,
+                   step_size=step)
+    with atomic_path(out_path) as tmp:
+        with zipfile.ZipFile(tmp, "w") as zf:
+            _add_file(zf, SSD_FILE, _to_bytes(ssd), True)
+            for comp, p in fmus.items():
+                _add_file(zf, f"resources/{comp}.fmu", p.read_bytes(), False)
+            for arc, f in resources.items():
+                _add_file(zf, arc, f.read_bytes(), True)
+        validate_ssd(tmp)
+    return out_path
+
+
+def _check_member(archive: Path, info: zipfile.ZipInfo) -> None:
+    n = info.filename
+    if "\\" in n:
+        raise SspError(f"{archive}: entry {n!r} contains a backslash")
+    if n.startswith("/") or re.match(r"^[A-Za-z]:", n):
+        raise SspError(f"{archive}: entry {n!r} is an absolute path")
+    if ".." in PurePosixPath(n).parts:
+        raise SspError(f"{archive}: entry {n!r} leaves the extraction folder ('..')")
+    mode = info.external_attr >> 16
+    if stat.S_ISLNK(mode):
+        raise SspError(f"{archive}: entry {n!r} is a symbolic link")
+
+
+def extract_zip_safely(archive, dest) -> Path:
+    """Extract a zip into ``dest`` refusing absolute paths, ``..``, symlinks, corrupt data."""
+    archive = Path(archive)
+    dest = Path(dest)
+    if not archive.is_file():
+        raise SspError(f"{archive}: no such file")
+    try:
+        zf = zipfile.ZipFile(archive)
+    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError) as e:
+        raise SspError(f"{archive}: not a valid zip archive ({e})") from None
+    with zf:
+        infos = zf.infolist()
+        for info in infos:
+            _check_member(archive, info)
+        root = dest.resolve()
+        for info in infos:
+            target = (dest / info.filename).resolve()
+            if target != root and root not in target.parents:
+                raise SspError(f"{archive}: entry {info.filename!r} leaves the extraction folder")
+            if info.is_dir():
+                target.mkdir(parents=True, exist_ok=True)
+                continue
+            target.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                with zf.open(info) as src, open(target, "wb") as dst:
+                    shutil.copyfileobj(src, dst, 1 << 20)
+            except (zipfile.BadZipFile, zlib.error, EOFError, OSError, NotImplementedError) as e:
+                raise SspError(f"{archive}: entry {info.filename!r} is corrupt ({e})") from None
+    return dest
+
+
+def extract_ssp(path, dest=None) -> Path:
+    """Safely extract an SSP archive into ``dest`` (default: a new temporary folder).
+
+    Refuses entries with absolute paths or ``..``, symlinks, corrupt/truncated zips, a missing
+    SystemStructure.ssd, and components or parameter bindings whose resource is missing —
+    each with an SspError naming the archive and the entry. Returns the folder; on error the
+    temporary folder is removed.
+    """
+    path = Path(path)
+    made = dest is None
+    dest = Path(tempfile.mkdtemp(prefix="sins_ssp_")) if made else Path(dest)
+    try:
+        extract_zip_safely(path, dest)
+        ssd = dest / SSD_FILE
+        if not ssd.is_file():
+            raise SspError(f"{path}: archive has no {SSD_FILE}")
+        root = _parse_xml(ssd, f"{path}:{SSD_FILE}")
+        for c in root.iterfind(".//ssd:Component", NS):
+            src = c.get("source") or ""
+            rel = _resolve_relative(f"{path}: component {c.get('name')}", src)
+            if not (dest / rel).is_file():
+                raise SspError(f"{path}: component {c.get('name')!r} needs resource {src!r}, "
+                               "which is not in the archive")
+        for b in root.iterfind(".//ssd:ParameterBinding", NS):
+            src = b.get("source")
+            if src is None:
+                continue
+            rel = _resolve_relative(f"{path}: parameter binding", src)
+            if not (dest / rel).is_file():
+                raise SspError(f"{path}: parameter binding needs resource {src!r}, "
+                               "which is not in the archive")
+    except BaseException:
+        if made:
+            shutil.rmtree(dest, ignore_errors=True)
+        raise
+    return dest

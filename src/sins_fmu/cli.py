@@ -1,0 +1,115 @@
+"""Command line: ``sins-fmu build`` and ``sins-fmu run``.
+
+Exit codes: 0 ok, 2 bad input, 3 simulation failed. Errors are printed as one line
+``sins-fmu: error: ...`` (a multi-line FMU log follows an error line when there is one).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import InputError, SimulationError
+
+PROG = "sins-fmu"
+EXIT_OK, EXIT_INPUT, EXIT_SIMULATION = 0, 2, 3
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, same format and exit code as our input errors
+        _fail(f"{message} (see {self.prog} --help)", EXIT_INPUT)
+
+
+def _fail(message: str, code: int):
+    first, _, rest = str(message).partition("\n")
+    print(f"{PROG}: error: {first}", file=sys.stderr)
+    if rest:
+        print(rest, file=sys.stderr)
+    raise SystemExit(code)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=PROG, description="Strapdown INS co-simulation: build and run the "
+                "Trajectory/Imu/Ins FMUs as an SSP.")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    b = sub.add_parser("build", help="build the FMUs (fmus/), the SSD/SSV sources and the "
+                       "SSP archives (ssp/)")
+    b.add_argument("--force", action="store_true", help="rebuild the FMUs even if up to date")
+    b.add_argument("--root", type=Path, default=None, help="project root (default: this "
+                   "checkout)")
+
+    r = sub.add_parser("run", help="run an SSP archive with the fmpy-based master")
+    r.add_argument("ssp", type=Path, help="SSP archive, e.g. ssp/pole_crossing.ssp")
+    r.add_argument("--ssv", action="extend", nargs="+", default=[], metavar="FILE", type=Path,
+                   help="parameter set(s) with names Component.param, applied after the SSD's "
+                   "bindings, in the order given (repeatable)")
+    r.add_argument("--set", action="extend", nargs="+", default=[], metavar="C.p=v",
+                   dest="sets", help="parameter override(s), applied last, in order "
+                   "(repeatable); the value is parsed by the variable's type")
+    r.add_argument("--stop-time", type=float, default=None, metavar="T",
+                   help="stop time in s (default: the SSD's DefaultExperiment)")
+    r.add_argument("--step", type=float, default=None, metavar="H",
+                   help="communication step in s (default: the SSD's, else 0.01)")
+    r.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output folder (default: results/<scenario>)")
+    r.add_argument("--output-interval", type=float, default=1.0, metavar="S",
+                   help="recording interval in s (default 1.0)")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
+    return p
+
+
+def _build(args) -> int:
+    from .ssp import build_all
+
+    result = build_all(root=args.root, force=args.force)
+    for comp, path in result["fmus"].items():
+        print(f"FMU      {comp:<10} {path}")
+    for path in result["sources"]:
+        print(f"source   {path}")
+    for scen, path in result["archives"].items():
+        print(f"archive  {scen:<10} {path}")
+    return EXIT_OK
+
+
+def _fmt(x) -> str:
+    return "n/a" if x is None else f"{x:.6g}"
+
+
+def _run(args) -> int:
+    from .master import run
+
+    summary = run(args.ssp, ssv=args.ssv, sets=args.sets, stop_time=args.stop_time,
+                  out_dir=args.out, output_interval_s=args.output_interval, step_s=args.step,
+                  progress=not args.no_progress, plots=not args.no_plots)
+    out = args.out if args.out is not None else Path("results") / summary["scenario"]
+    print(f"{summary['scenario']}: {summary['steps']} steps of {summary['step_s']} s to "
+          f"{summary['stop_time_s']} s in {summary['wall_s']:.1f} s wall -> {out}")
+    for key in ("pitch_deg", "roll_deg", "heading_deg", "north_m", "east_m", "horizontal_m",
+                "alt_m"):
+        print(f"  {key:<13} final {_fmt(summary['final'][key]):>12}   "
+              f"max|.| {_fmt(summary['max_abs'][key]):>12}")
+    for e in summary["events"]:
+        print(f"  event t = {e['t_s']:g} s: {e['what']}")
+    return EXIT_OK
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "build":
+            return _build(args)
+        return _run(args)
+    except InputError as e:
+        _fail(str(e), EXIT_INPUT)
+    except SimulationError as e:
+        _fail(f"simulation failed at t = {e.t!r} s: {e.message}", EXIT_SIMULATION)
+    except KeyboardInterrupt:
+        _fail("interrupted", 130)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,190 @@
+"""Parameter assignments: resolve, type-check and apply them to FMU instances.
+
+Sources, applied in this order (a later assignment of the same parameter wins):
+  1. the SSD's parameter bindings (component-level, then system-level, in document order),
+  2. each ``--ssv`` file in the order given (hierarchical names ``Component.param``),
+  3. each ``--set Component.param=value`` override (value text parsed by the variable's type).
+
+Everything is resolved against the model descriptions *before* an FMU is instantiated; any
+problem raises ``InputError`` naming the file or option, the parameter and the value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable, Mapping
+
+from .errors import InputError, SspError
+from .modeldesc import SETTABLE_CAUSALITIES, variable_type
+from .ssd import SystemStructure
+from .ssv import Parameter, coerce_value, parse_value, read_ssv
+
+
+@dataclass(frozen=True)
+class Assignment:
+    component: str
+    name: str
+    type: str  # Real / Integer / Boolean / String / Enumeration
+    value: object
+    value_reference: int
+    origin: str  # file or option it came from, for messages
+
+    @property
+    def full_name(self) -> str:
+        return f"{self.component}.{self.name}"
+
+
+def _lookup(component: str, name: str, variables: Mapping[str, Mapping], origin: str,
+            shown: str, value):
+    if component not in variables:
+        known = ", ".join(variables)
+        raise InputError(f"{origin}: unknown component {component!r} in {shown} = {value!r} "
+                         f"(components: {known})")
+    var = variables[component].get(name)
+    if var is None:
+        raise InputError(f"{origin}: component {component} has no parameter {name!r} "
+                         f"(in {shown} = {value!r})")
+    if var.causality not in SETTABLE_CAUSALITIES:
+        raise InputError(f"{origin}: {component}.{name} is an {var.causality} variable, "
+                         f"not a parameter; it cannot be set (value {value!r})")
+    if var.variability == "constant":
+        raise InputError(f"{origin}: {component}.{name} is a constant; it cannot be set "
+                         f"(value {value!r})")
+    return var
+
+
+def _check_value(var, type_: str, value, origin: str, full: str, shown_value):
+    if type_ == "Real":
+        try:
+            x = float(value)
+        except (TypeError, ValueError):
+            raise InputError(f"{origin}: {full} = {shown_value!r}: not a Real number") from None
+        if not math.isfinite(x):
+            raise InputError(f"{origin}: {full} = {shown_value!r}: a Real parameter must be "
+                             "finite")
+        return x
+    try:
+        return coerce_value(value, type_)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"{origin}: {full} = {shown_value!r}: {e}") from None
+
+
+def resolve_text(component: str, name: str, text: str, variables: Mapping[str, Mapping],
+                 origin: str) -> Assignment:
+    """An assignment from text (``--set``): the text is parsed by the variable's type."""
+    shown = f"{component}.{name}"
+    var = _lookup(component, name, variables, origin, shown, text)
+    type_ = variable_type(var)
+    try:
+        value = parse_value(type_, text)
+    except ValueError as e:
+        raise InputError(f"{origin}: {shown} is {type_}: {e}") from None
+    value = _check_value(var, type_, value, origin, shown, text)
+    return Assignment(component, name, type_, value, var.valueReference, origin)
+
+
+def resolve_typed(component: str, name: str, param: Parameter,
+                  variables: Mapping[str, Mapping], origin: str) -> Assignment:
+    """An assignment from a typed SSV parameter; the SSV type must fit the variable's type
+    (an SSV Integer is accepted for a Real variable)."""
+    shown = f"{component}.{name}"
+    var = _lookup(component, name, variables, origin, shown, param.value)
+    type_ = variable_type(var)
+    ok = param.type == type_ or (param.type == "Integer" and type_ == "Real") or (
+        param.type == "Integer" and type_ == "Enumeration")
+    if not ok:
+        raise InputError(f"{origin}: {shown} is {type_} but the parameter set gives "
+                         f"{param.type} {param.value!r}")
+    value = _check_value(var, type_, param.value, origin, shown, param.value)
+    return Assignment(component, name, type_, value, var.valueReference, origin)
+
+
+def parse_set_option(text: str) -> tuple[str, str, str]:
+    """``"Component.param=value"`` -> ``(component, param, value text)``."""
+    origin = f"--set {text}"
+    key, sep, value = text.partition("=")
+    key = key.strip()
+    comp, dot, name = key.partition(".")
+    if not sep or not dot or not comp or not name:
+        raise InputError(f"{origin}: expected Component.parameter=value")
+    return comp, name, value
+
+
+def from_sets(sets: Iterable[str], variables: Mapping[str, Mapping]) -> list[Assignment]:
+    out = []
+    for text in sets:
+        comp, name, value = parse_set_option(text)
+        out.append(resolve_text(comp, name, value, variables, f"--set {text}"))
+    return out
+
+
+def from_ssv_file(path, variables: Mapping[str, Mapping]) -> list[Assignment]:
+    """Assignments from a stand-alone SSV with hierarchical names ``Component.param``."""
+    origin = f"--ssv {path}"
+    try:
+        params = read_ssv(path, what=origin)
+    except SspError as e:
+        raise InputError(str(e)) from None
+    out = []
+    for full, p in params.items():
+        comp, dot, name = full.partition(".")
+        if not dot:
+            raise InputError(f"{origin}: parameter name {full!r} is not of the form "
+                             "Component.parameter")
+        out.append(resolve_typed(comp, name, p, variables, origin))
+    return out
+
+
+def from_bindings(structure: SystemStructure, variables: Mapping[str, Mapping],
+                  archive: str) -> list[Assignment]:
+    """Assignments from the SSD's bindings (component bindings first, then system bindings).
+
+    Component binding: name = prefix + name; either relative to the component or starting
+    with ``"<Component>."``. System binding: prefix + name = ``Component.param``.
+    """
+    out = []
+    for comp in structure.components.values():
+        for b in comp.bindings:
+            origin = f"{archive}: {b.origin}"
+            for pname, p in b.parameters.items():
+                full = (b.prefix or "") + pname
+                name = full
+                if full not in variables.get(comp.name, {}) and full.startswith(comp.name + "."):
+                    name = full[len(comp.name) + 1:]
+                out.append(resolve_typed(comp.name, name, p, variables, origin))
+    for b in structure.system_bindings:
+        origin = f"{archive}: {b.origin}"
+        for pname, p in b.parameters.items():
+            full = (b.prefix or "") + pname
+            c, dot, name = full.partition(".")
+            if not dot:
+                raise InputError(f"{origin}: parameter name {full!r} is not of the form "
+                                 "Component.parameter")
+            out.append(resolve_typed(c, name, p, variables, origin))
+    return out
+
+
+def effective(assignments: Iterable[Assignment]) -> dict[str, Assignment]:
+    """``{"C.p": last assignment}``: the values that end up in the FMUs."""
+    out: dict[str, Assignment] = {}
+    for a in assignments:
+        out.pop(a.full_name, None)
+        out[a.full_name] = a
+    return out
+
+
+def apply(fmu, assignments: Iterable[Assignment]) -> None:
+    """Set the assignments on one fmpy FMU2Slave instance, in order."""
+    for a in assignments:
+        vr = [a.value_reference]
+        if a.type == "Real":
+            fmu.setReal(vr, [a.value])
+        elif a.type in ("Integer", "Enumeration"):
+            fmu.setInteger(vr, [a.value])
+        elif a.type == "Boolean":
+            fmu.setBoolean(vr, [bool(a.value)])
+        elif a.type == "String":
+            fmu.setString(vr, [a.value])
+        else:  # pragma: no cover - types are checked when resolving
+            raise InputError(f"{a.origin}: {a.full_name}: unsupported type {a.type}")

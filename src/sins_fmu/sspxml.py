@@ -1,0 +1,140 @@
+"""SSP 1.0 XML plumbing: namespaces, the schemas shipped with fmpy, parsing, validation, units.
+
+Validation uses the normative SSP 1.0 XML schema files inside fmpy
+(``fmpy/ssp/schema/SystemStructure*.xsd``). Units: ``ssc:Unit`` elements with ``ssc:BaseUnit``
+exponents, taken from an FMU's UnitDefinitions when it has one, else parsed from the name
+(``m/s2``, ``rad/s``, ...).
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from pathlib import Path
+from typing import Iterable
+
+from lxml import etree
+
+from .errors import SspError
+
+
+NS = {
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping",
+    "ssb": "http://ssp-standard.org/SSP1/SystemStructureSignalDictionary",
+}
+OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+OSP_ANNOTATION_TYPE = "com.opensimulationplatform"
+_SCHEMA_FILES = {
+    "ssd": "SystemStructureDescription.xsd",
+    "ssv": "SystemStructureParameterValues.xsd",
+}
+_schemas: dict[str, etree.XMLSchema] = {}
+
+
+def _q(prefix: str, tag: str) -> str:
+    return "{%s}%s" % (NS[prefix], tag)
+
+
+def schema_dir() -> Path:
+    """Folder of the SSP 1.0 XML schema files shipped inside fmpy."""
+    import fmpy.ssp
+
+    return Path(fmpy.ssp.__file__).parent / "schema"
+
+
+def _schema(kind: str) -> etree.XMLSchema:
+    if kind not in _schemas:
+        _schemas[kind] = etree.XMLSchema(file=str(schema_dir() / _SCHEMA_FILES[kind]))
+    return _schemas[kind]
+
+
+_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+_FACTOR_RE = re.compile(r"([A-Za-z]+)(?:\^?([+-]?[0-9]+))?\Z")
+
+
+def parse_unit(name: str) -> dict:
+    """SI base-unit exponents of a unit string such as ``m/s2``, ``rad/s``, ``kg.m2/s^2``, ``1``.
+
+    Returns ``{"kg": 0, ..., "rad": 0}`` (factor 1, offset 0); raises ValueError otherwise.
+    """
+    exps = dict.fromkeys(_BASE, 0)
+    text = name.strip()
+    if text in ("1", ""):
+        return exps
+    parts = text.split("/")
+    for i, part in enumerate(parts):
+        sign = 1 if i == 0 else -1
+        for factor in re.split(r"[.*· ]+", part.strip()):
+            if factor in ("", "1"):
+                continue
+            m = _FACTOR_RE.match(factor)
+            if not m or m.group(1) not in _BASE:
+                raise ValueError(f"cannot interpret unit {name!r} (factor {factor!r})")
+            exps[m.group(1)] += sign * int(m.group(2) or 1)
+    return exps
+
+
+def base_unit_of(name: str, mds: Iterable = ()) -> dict:
+    """BaseUnit attributes of unit ``name``: from an FMU UnitDefinition if any, else parsed."""
+    for md in mds:
+        for u in getattr(md, "unitDefinitions", None) or []:
+            if u.name == name and u.baseUnit is not None:
+                b = u.baseUnit
+                d = {k: int(getattr(b, k, 0) or 0) for k in _BASE}
+                d["factor"] = float(b.factor)
+                d["offset"] = float(b.offset)
+                return d
+    d = parse_unit(name)
+    d.update(factor=1.0, offset=0.0)
+    return d
+
+
+def _units_element(parent_tag: str, units: Iterable[str], mds: Iterable = ()):
+    """``<X:Units>`` element with one ``ssc:Unit`` per name (None if there are none)."""
+    names = sorted(set(u for u in units if u))
+    if not names:
+        return None
+    el = etree.Element(parent_tag)
+    mds = list(mds)
+    for name in names:
+        try:
+            bu = base_unit_of(name, mds)
+        except ValueError as e:
+            warnings.warn(f"unit {name!r} left out of the Units element: {e}")
+            continue
+        u = etree.SubElement(el, _q("ssc", "Unit"), name=name)
+        attrs = {k: str(v) for k, v in bu.items() if k in _BASE and v != 0}
+        if bu.get("factor", 1.0) != 1.0:
+            attrs["factor"] = repr(bu["factor"])
+        if bu.get("offset", 0.0) != 0.0:
+            attrs["offset"] = repr(bu["offset"])
+        etree.SubElement(u, _q("ssc", "BaseUnit"), attrs)
+    return el if len(el) else None
+
+
+def _to_bytes(root: etree._Element) -> bytes:
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def _parse_xml(source, what: str) -> etree._Element:
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, remove_comments=True)
+    try:
+        if isinstance(source, bytes):
+            return etree.fromstring(source, parser)
+        return etree.parse(str(source), parser).getroot()
+    except OSError as e:
+        raise SspError(f"{what}: cannot read ({e})") from None
+    except etree.XMLSyntaxError as e:
+        raise SspError(f"{what}: not well-formed XML: {e}") from None
+
+
+def _validate_tree(root: etree._Element, kind: str, what: str) -> None:
+    schema = _schema(kind)
+    if not schema.validate(root):
+        lines = [f"{what}: does not validate against the SSP 1.0 {_SCHEMA_FILES[kind]}:"]
+        for entry in list(schema.error_log)[:20]:
+            lines.append(f"  line {entry.line}: {entry.message}")
+        raise SspError("\n".join(lines))

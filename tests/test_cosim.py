@@ -1,0 +1,113 @@
+"""The full co-simulation (three FMUs, SSP, our master) against the exact truth and the direct path.
+
+Compressed versions of the paper's cases keep the suite fast: the same switching sequence
+(87 deg in, 89 deg, pole, 89 deg out, 87 deg out; four 30 deg pitch switches in the loop) with a
+faster object and no alignment phase. The full-length runs are `make run` (README figures).
+"""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from sins_core import ins as I, scenarios, simulate as S, trajectory as T
+from sins_fmu import master
+from sins_fmu.errors import SimulationError
+
+DEG = math.pi / 180
+
+FAST_POLE = {"Trajectory.lat0_rad": 86.6 * DEG, "Ins.lat0_rad": 86.6 * DEG, "Trajectory.accel_start_s": 10.0,
+             "Trajectory.accel_mps2": 20.0, "Trajectory.cruise_speed_mps": 1500.0, "Trajectory.rock_start_s": 10.0,
+             "Trajectory.rock_ramp_s": 20.0, "Ins.align_end_s": 0.0}
+FAST_LOOP = {"Trajectory.accel_start_s": 10.0, "Trajectory.accel_mps2": 10.0, "Trajectory.rock_start_s": 10.0,
+             "Trajectory.rock_ramp_s": 20.0, "Trajectory.loop_start_s": 60.0, "Ins.align_end_s": 0.0}
+
+
+def _sets(d):
+    return [f"{k}={v!r}" if not isinstance(v, str) else f"{k}={v}" for k, v in d.items()]
+
+
+def _run(root, case, extra, stop, out, **kw):
+    return master.run(root / "ssp" / f"{case}.ssp", ssv=[root / "ssp" / "ideal_sensors.ssv"], sets=_sets(extra),
+                      stop_time=stop, out_dir=out, output_interval_s=kw.pop("interval", 0.5), progress=False, **kw)
+
+
+def _att(summary, key="max_abs"):
+    return max(abs(summary[key][k]) for k in ("pitch_deg", "roll_deg", "heading_deg"))
+
+
+def test_every_fmu_passes_fmpy_validate(real_fmus):
+    for name, path in real_fmus.items():
+        assert validate_fmu(str(path)) == [], name
+        md = read_model_description(str(path))
+        for v in md.modelVariables:
+            assert v.description, (name, v.name)
+            if v.type == "Real":
+                assert v.unit or v.declaredType, (name, v.name)
+
+
+def test_ideal_sensors_zero_every_error_parameter(real_fmus):
+    md = read_model_description(str(real_fmus["Imu"]))
+    errs = [v.name for v in md.modelVariables if v.causality == "parameter" and v.type == "Real"]
+    assert sorted(f"Imu.{n}" for n in errs) == sorted(scenarios.IDEAL_SENSORS)
+    assert all(v == 0.0 for v in scenarios.IDEAL_SENSORS.values())
+
+
+@pytest.fixture(scope="module")
+def fast_pole(real_ssp, tmp_path_factory):
+    out = tmp_path_factory.mktemp("pole")
+    return _run(real_ssp, "pole_crossing", FAST_POLE, 600.0, out), out
+
+
+def test_pole_crossing_through_fmus(fast_pole):
+    summary, out = fast_pole
+    assert summary["status"] == "ok"
+    assert _att(summary) <= 1e-8
+    assert summary["max_abs"]["horizontal_m"] <= 1e-3
+    what = [e["what"] for e in summary["events"]]
+    assert [w for w in what if "switch" in w or "vertical" in w] == [
+        "switch to quaternion algorithm (|latitude| > 87 deg)",
+        "vertical correction: polar form (eq. 4, |lat| > 89 deg)",
+        "vertical correction: first form (eq. 4)", "switch to Euler-Krylov algorithm"]
+    assert json.loads((out / "summary.json").read_text())["final"] == summary["final"]
+    assert (out / "result.csv").stat().st_size > 0
+
+
+def test_cosimulation_equals_direct_computation(fast_pole):
+    """Second computation path: the same trajectory/INS maths called directly, without FMI."""
+    summary, _ = fast_pole
+    p = {k.split(".", 1)[1]: v for k, v in {**scenarios.SCENARIOS["pole_crossing"], **FAST_POLE}.items()
+         if k.startswith("Trajectory.")}
+    tp = T.TrajectoryParams(**p)
+    ip = {k.split(".", 1)[1]: v for k, v in {**scenarios.SCENARIOS["pole_crossing"], **FAST_POLE}.items()
+          if k.startswith("Ins.")}
+    out, events = S.run_direct(T.Track(tp), I.InsParams(**ip), 600.0, record_every=100)
+    for k in ("pitch_deg", "roll_deg", "heading_deg", "north_m", "east_m", "alt_m"):
+        assert summary["final"][k] == pytest.approx(out["err_" + k][-1], rel=1e-12, abs=1e-15)
+    assert [e["what"] for e in summary["events"]] == [w for _, w in events]
+    assert [e["t_s"] for e in summary["events"]] == pytest.approx([t for t, _ in events], abs=1e-9)
+
+
+def test_loop_through_fmus(real_ssp, tmp_path):
+    summary = _run(real_ssp, "loop", FAST_LOOP, 120.0, tmp_path / "loop", interval=0.1)
+    assert _att(summary) <= 2e-7
+    assert summary["max_abs"]["horizontal_m"] <= 1e-3
+    kinds = [e["what"].split(" (")[0] for e in summary["events"] if "switch" in e["what"]]
+    assert kinds == ["switch to quaternion algorithm", "switch to Euler-Krylov algorithm"] * 2
+    q = _run(real_ssp, "loop", {**FAST_LOOP, "Ins.algorithm": "quaternion"}, 120.0, tmp_path / "loop_q", interval=0.1)
+    for k in ("pitch_deg", "roll_deg", "heading_deg"):
+        assert abs(q["final"][k] - summary["final"][k]) < 2e-7
+
+
+@pytest.mark.parametrize("case,extra,stop", [("pole_crossing", FAST_POLE, 600.0), ("loop", FAST_LOOP, 120.0)])
+def test_euler_only_fails_loudly_through_fmus(real_ssp, tmp_path, case, extra, stop):
+    out = tmp_path / "euler"
+    with pytest.raises(SimulationError, match="singularity"):
+        _run(real_ssp, case, {**extra, "Ins.algorithm": "euler"}, stop, out)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed"
+    assert "Euler-Krylov algorithm reached its singularity" in summary["message"]
+    assert math.isfinite(summary["t_s"]) and 0 < summary["t_s"] < stop

@@ -1,0 +1,340 @@
+"""Co-simulation master: parameter order and errors, Gauss-Seidel timing, events, results."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from sins_fmu import master, ssp
+from sins_fmu.errors import InputError, SimulationError
+from sins_fmu.events import ChangeDetector, describe, event_time, parse_event_message
+from sins_fmu.results import CsvRecorder, load_result
+
+SUMMARY_KEYS = {"scenario", "stop_time_s", "step_s", "steps", "wall_s", "final", "max_abs",
+                "events"}
+E_KEYS = {"pitch_deg", "roll_deg", "heading_deg", "north_m", "east_m", "horizontal_m", "alt_m"}
+
+
+@pytest.fixture(scope="module")
+def pole(real_ssp):
+    return real_ssp / "ssp" / "pole_crossing.ssp"
+
+
+# --------------------------------------------------------------------------------------------
+# parameters
+
+
+def test_parameter_order_binding_then_ssv_then_set(pole, tmp_path):
+    from sins_core.scenarios import SCENARIOS
+
+    name = "Trajectory.lat0_rad"
+    binding = SCENARIOS["pole_crossing"][name]
+    assert master.probe_parameters(pole, [name])[name] == binding
+
+    ssv1 = ssp.write_ssv(tmp_path / "a.ssv", {name: 1.0, "Ins.algorithm": "euler"})
+    ssv2 = ssp.write_ssv(tmp_path / "b.ssv", {name: 1.1})
+    got = master.probe_parameters(pole, [name, "Ins.algorithm"], ssv=[ssv1])
+    assert got == {name: 1.0, "Ins.algorithm": "euler"}
+    assert master.probe_parameters(pole, [name], ssv=[ssv1, ssv2])[name] == 1.1
+    assert master.probe_parameters(pole, [name], ssv=[ssv2, ssv1])[name] == 1.0
+    got = master.probe_parameters(pole, [name, "Ins.algorithm", "Imu.seed"], ssv=[ssv1, ssv2],
+                                  sets=[f"{name}=0.25", "Ins.algorithm=quaternion",
+                                        "Imu.seed=42", f"{name}=0.5"])
+    assert got == {name: 0.5, "Ins.algorithm": "quaternion", "Imu.seed": 42}
+    assert type(got["Imu.seed"]) is int
+
+
+def test_string_binding_is_applied(pole):
+    # the scenario binds Ins.algorithm (a String) -- fmpy's own simulate_ssp cannot do that
+    assert master.probe_parameters(pole, ["Ins.algorithm"])["Ins.algorithm"] == "switching"
+
+
+@pytest.mark.parametrize("option, words", [
+    ("Nav.lat0_rad=1.0", ["--set Nav.lat0_rad=1.0", "unknown component 'Nav'"]),
+    ("Ins.no_such_param=1", ["--set Ins.no_such_param=1", "no parameter 'no_such_param'"]),
+    ("Ins.lat0_rad=nan", ["--set Ins.lat0_rad=nan", "finite"]),
+    ("Ins.lat0_rad=-inf", ["--set Ins.lat0_rad=-inf", "finite"]),
+    ("Ins.lat0_rad=north", ["--set Ins.lat0_rad=north", "Real", "'north'"]),
+    ("Imu.seed=1.5", ["--set Imu.seed=1.5", "Integer", "'1.5'"]),
+    ("Ins.lat_rad=0.1", ["--set Ins.lat_rad=0.1", "output", "cannot be set"]),
+    ("lat0_rad=0.1", ["--set lat0_rad=0.1", "Component.parameter=value"]),
+    ("Ins.lat0_rad", ["--set Ins.lat0_rad", "Component.parameter=value"]),
+])
+def test_set_errors_are_input_errors_and_write_nothing(pole, tmp_path, option, words):
+    out = tmp_path / "out"
+    with pytest.raises(InputError) as e:
+        master.run(pole, sets=[option], stop_time=1.0, out_dir=out, progress=False)
+    for w in words:
+        assert w in str(e.value)
+    assert not out.exists()
+
+
+def test_ssv_errors_name_file_parameter_value(pole, tmp_path):
+    bad = ssp.write_ssv(tmp_path / "bad.ssv", {"Imu.seed": 2.5})
+    out = tmp_path / "out"
+    with pytest.raises(InputError) as e:
+        master.run(pole, ssv=[bad], stop_time=1.0, out_dir=out, progress=False)
+    assert "bad.ssv" in str(e.value) and "Imu.seed" in str(e.value) and "2.5" in str(e.value)
+    unknown = ssp.write_ssv(tmp_path / "unk.ssv", {"Gps.x": 1.0})
+    with pytest.raises(InputError, match=r"unk.ssv.*unknown component 'Gps'"):
+        master.run(pole, ssv=[unknown], stop_time=1.0, out_dir=out, progress=False)
+    with pytest.raises(InputError, match="no such file"):
+        master.run(pole, ssv=[tmp_path / "missing.ssv"], stop_time=1.0, out_dir=out)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"stop_time": 1.005}, "not a whole number of steps"),
+    ({"stop_time": -1.0}, "finite number > 0"),
+    ({"stop_time": 1.0, "output_interval_s": 0.015}, "not a whole number of steps"),
+    ({"stop_time": 1.0, "step_s": 0.0}, "finite number > 0"),
+])
+def test_bad_timing_options(pole, tmp_path, kwargs, match):
+    out = tmp_path / "out"
+    with pytest.raises(InputError, match=match):
+        master.run(pole, out_dir=out, progress=False, **kwargs)
+    assert not out.exists()
+
+
+def test_bad_ssp_path_is_input_error(tmp_path):
+    with pytest.raises(InputError, match="no such SSP file"):
+        master.run(tmp_path / "none.ssp", out_dir=tmp_path / "o")
+
+
+# --------------------------------------------------------------------------------------------
+# stepping
+
+
+def test_gauss_seidel_time_grid_and_same_step_transfer(pole, tmp_path):
+    h = 0.01
+    out = tmp_path / "gs"
+    s = master.run(pole, stop_time=2.0, out_dir=out, output_interval_s=h, progress=False,
+                   plots=False, record=["Imu.in_dtheta_x_rad", "Imu.dtheta_x_rad",
+                                        "Ins.dtheta_x_rad", "Ins.alt_aid_m"])
+    r = load_result(out / "result.csv")
+    k = np.arange(201)
+    assert s["steps"] == 200 and len(r) == 201
+    assert np.array_equal(r["time"], np.array([i * h for i in k]))  # t_k = k*h, bit for bit
+    assert r["time"][-1] == 2.0
+    # Gauss-Seidel: each input holds the value its source produced in the *same* step
+    assert np.array_equal(r["Imu.in_dtheta_x_rad"], r["Trajectory.dtheta_x_rad"])
+    assert np.array_equal(r["Ins.dtheta_x_rad"], r["Imu.dtheta_x_rad"])
+    assert np.array_equal(r["Ins.alt_aid_m"], r["Trajectory.alt_m"])
+    assert np.any(r["Trajectory.dtheta_x_rad"][1:] != 0.0)  # not trivially zero
+    assert r["Trajectory.dtheta_x_rad"][0] == 0.0  # increments are zero at t0
+
+
+def test_recording_interval_and_summary_contract(pole, tmp_path):
+    out = tmp_path / "rec"
+    s = master.run(pole, stop_time=3.0, out_dir=out, output_interval_s=1.0, progress=False)
+    r = load_result(out / "result.csv")
+    assert r["time"].tolist() == [0.0, 1.0, 2.0, 3.0]
+    assert r["Ins.mode"].dtype.kind == "i" and r["Ins.algorithm_active"].dtype.kind == "i"
+    for key in ("err_pitch_deg", "err_horizontal_m", "Trajectory.q_be_0", "Ins.r_e_x_m"):
+        assert key in r.dtype.names
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert SUMMARY_KEYS <= set(on_disk)
+    assert set(on_disk["final"]) == E_KEYS and set(on_disk["max_abs"]) == E_KEYS
+    assert on_disk["scenario"] == "pole_crossing" and on_disk["status"] == "ok"
+    assert on_disk["stop_time_s"] == 3.0 and on_disk["step_s"] == 0.01 and on_disk["steps"] == 300
+    assert isinstance(on_disk["wall_s"], float) and on_disk["wall_s"] > 0
+    # final = the signed errors of the last row, max_abs = max |error| over the rows
+    for k in E_KEYS:
+        assert on_disk["final"][k] == r[f"err_{k}"][-1]
+        assert on_disk["max_abs"][k] == np.max(np.abs(r[f"err_{k}"]))
+    assert (out / "errors.png").stat().st_size > 10_000
+    assert (out / "errors_log.png").stat().st_size > 10_000
+    assert sorted(p.name for p in out.iterdir()) == ["errors.png", "errors_log.png",
+                                                       "result.csv", "summary.json"]
+
+
+def test_errors_match_sins_core_on_recorded_rows(pole, tmp_path):
+    from sins_core import errors
+    from sins_core.scenarios import SCENARIOS
+
+    out = tmp_path / "err"
+    master.run(pole, stop_time=2.0, out_dir=out, output_interval_s=0.5, progress=False,
+               plots=False, sets=["Ins.psi0_rad=0.001"])  # a small initial heading error
+    r = load_result(out / "result.csv")
+    p = SCENARIOS["pole_crossing"]
+    n = errors.grid_normal_e(p["Trajectory.lat0_rad"], p["Trajectory.lon0_rad"],
+                             p["Trajectory.azimuth0_rad"])
+    names = [f[len("Trajectory."):] for f in r.dtype.names if f.startswith("Trajectory.")]
+    truth = {k: r[f"Trajectory.{k}"] for k in names}
+    ins = {k: r[f"Ins.{k}"] for k in names if f"Ins.{k}" in r.dtype.names}
+    e = errors.navigation_errors(truth, ins, n)
+    for k in E_KEYS:
+        np.testing.assert_allclose(r[f"err_{k}"], e[k], rtol=1e-12, atol=1e-12)
+    assert abs(abs(r["err_heading_deg"][0]) - math.degrees(0.001)) < 1e-6
+
+
+def test_events_in_a_real_run(pole, tmp_path):
+    out = tmp_path / "ev"
+    s = master.run(pole, stop_time=2.0, out_dir=out, progress=False, plots=False,
+                   sets=["Ins.align_end_s=1.0"])
+    assert s["initial_state"]["mode"] == 1
+    nav = [e for e in s["events"] if e["what"].startswith("navigation mode")]
+    assert len(nav) == 1 and 1.0 <= nav[0]["t_s"] <= 1.01
+    # the text is the Ins core's own (logged by the FMU), with the reason
+    assert nav[0]["what"] == "navigation mode (alignment ended)"
+
+
+def test_compare_with_fmpy_simulate_ssp(pole, tmp_path):
+    h, stop = 0.01, 5.0
+    ref = master.run_simulate_ssp(pole, stop, h)
+    names = [f"{c.start_element}.{c.start_connector}" for c in ssp.system_connections()]
+    out = tmp_path / "cmp"
+    master.run(pole, stop_time=stop, out_dir=out, output_interval_s=h, progress=False,
+               plots=False, record=[n for n in names if n.startswith("Imu.")])
+    ours = load_result(out / "result.csv")
+    n = len(ours) - 1  # 500 steps
+    assert len(ref) >= n
+    # fmpy's row k is labelled with the start time of its step: it holds the outputs at (k+1)h
+    assert abs(ref["time"][n - 1] - (n - 1) * h) < 1e-9
+    for name in dict.fromkeys(names):
+        if name.startswith("Trajectory."):
+            assert np.array_equal(ref[name][:n], ours[name][1:n + 1]), name
+        else:  # Imu sees the truth one step late (Jacobi): fmpy row k = our row k
+            assert np.array_equal(ref[name][1:n], ours[name][1:n]), name
+    # fmpy records an input connector after copying the connections, i.e. the value the Ins
+    # uses in the *next* step: in fmpy's step k the Ins integrates our Imu row k-1, which
+    # measures the truth increment of row k-1 computed in step k-2 -> 2 steps behind the truth
+    assert np.array_equal(ref["Ins.dtheta_x_rad"][1:n], ours["Imu.dtheta_x_rad"][1:n])
+    assert np.array_equal(ref["Ins.alt_aid_m"][:n], ours["Trajectory.alt_m"][1:n + 1])
+
+
+# --------------------------------------------------------------------------------------------
+# failures (stub FMUs: the Ins stub fails on purpose)
+
+
+def test_fmu_error_raises_simulation_error_with_log(stub_ssp, tmp_path, fake_errors):
+    out = tmp_path / "fail"
+    with pytest.raises(SimulationError) as e:
+        master.run(stub_ssp, sets=["Ins.fail_at_s=0.305"], out_dir=out, progress=False,
+                   errors_module=fake_errors)
+    assert e.value.t == 0.3  # the communication point of the failing doStep
+    assert "Ins" in e.value.message and "fmi2DoStep" in e.value.message
+    assert "deliberate failure" in e.value.message  # the FMU's own log message
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "failed" and s["t_s"] == 0.3 and "deliberate failure" in s["message"]
+    assert SUMMARY_KEYS <= set(s) and s["steps"] == 30
+    assert not (out / "errors.png").exists()
+
+
+def test_stub_run_events_and_parameters(stub_ssp, tmp_path, fake_errors):
+    s = master.run(stub_ssp, out_dir=tmp_path / "ok", progress=False, errors_module=fake_errors)
+    assert s["stop_time_s"] == 3.0 and s["steps"] == 300
+    assert s["parameters"]["Trajectory.lat0_rad"] == 0.7
+    assert s["events"] == [
+        {"t_s": 0.5, "what": "navigation mode"},
+        {"t_s": 1.5, "what": "switch to quaternion algorithm"},
+        {"t_s": 1.5, "what": "vertical correction: polar form (eq. 4)"},
+    ]
+
+
+def test_instances_are_freed_after_failure(stub_ssp, tmp_path, fake_errors):
+    # a second run in the same process works after a failed one (instances freed, no leak)
+    with pytest.raises(SimulationError):
+        master.run(stub_ssp, sets=["Ins.fail_at_s=0.0"], out_dir=tmp_path / "a",
+                   progress=False, errors_module=fake_errors)
+    s = master.run(stub_ssp, stop_time=0.5, out_dir=tmp_path / "b", progress=False,
+                   errors_module=fake_errors, plots=False)
+    assert s["steps"] == 50
+
+
+def test_fatal_fmu_failure_does_not_crash_the_process(stub_ssp, tmp_path):
+    # pythonfmu's fatal path already released the Python slave: calling fmi2FreeInstance after
+    # fmi2Fatal released it twice and crashed the process later in the garbage collector.
+    # Run in a subprocess so that a crash fails this test instead of killing pytest.
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    code = f"""
+import gc, sys
+sys.path[:0] = [{str(root / 'src')!r}, {str(root / 'tests')!r}]
+from conftest import FakeErrors
+from sins_fmu import master
+from sins_fmu.errors import SimulationError
+for i in range(6):
+    try:
+        master.run({str(stub_ssp)!r}, sets=["Ins.fail_at_s=0.02"], progress=False,
+                   out_dir={str(tmp_path)!r} + f"/o{{i}}", plots=False, errors_module=FakeErrors)
+    except SimulationError:
+        pass
+    gc.collect()
+print("ok")
+"""
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0 and p.stdout.strip() == "ok", (p.returncode, p.stderr[-3000:])
+
+
+# --------------------------------------------------------------------------------------------
+# units
+
+
+def test_change_detector():
+    d = ChangeDetector(["algorithm_active", "mode", "vertical_form", "status"], [1, 1, 0, 0])
+    assert d.update(0.01, [1, 1, 0, 0]) == []
+    assert d.update(500.0, [1, 2, 0, 0]) == [{"t_s": 500.0, "what": "navigation mode"}]
+    assert d.update(9000.0, [2, 2, 2, 0]) == [
+        {"t_s": 9000.0, "what": "switch to quaternion algorithm"},
+        {"t_s": 9000.0, "what": "vertical correction: polar form (eq. 4)"}]
+    assert d.update(9000.01, [2, 2, 2, 0]) == []
+    assert d.update(9500.0, [1, 2, 1, 1]) == [
+        {"t_s": 9500.0, "what": "switch to Euler-Krylov algorithm"},
+        {"t_s": 9500.0, "what": "vertical correction: first form (eq. 4)"},
+        {"t_s": 9500.0, "what": "Euler-Krylov singularity reached"}]
+    assert len(d.events) == 6
+    assert describe("mode", 2, 7) == "mode: 2 -> 7"
+
+
+def test_change_detector_prefers_the_fmus_event_messages():
+    d = ChangeDetector(["algorithm_active", "vertical_form"], [2, 1])
+    msgs = ["t = 11491.00 s: switch to Euler-Krylov algorithm", "some other message"]
+    assert d.update(11491.000000000002, [1, 0], msgs) == [
+        {"t_s": 11491.000000000002, "what": "switch to Euler-Krylov algorithm"}]
+    # a message without an output change is an event too; its rounded time is kept only
+    # when it clearly belongs to another time
+    assert d.update(20.0, [1, 0], ["t = 0.00 s: alignment: gyrocompassing"]) == [
+        {"t_s": 0.0, "what": "alignment: gyrocompassing"}]
+    assert d.last == [1, 0] and len(d.events) == 2
+
+
+def test_parse_event_message():
+    assert parse_event_message("t = 8889.06 s: switch to quaternion algorithm (|latitude| > "
+                               "87 deg)") == (8889.06, "switch to quaternion algorithm "
+                                              "(|latitude| > 87 deg)")
+    assert parse_event_message("t = 1e-05 s: x") == (1e-05, "x")
+    assert parse_event_message("Fatal py exception encountered") is None
+    assert event_time(8889.06, 8889.060000000001) == 8889.060000000001
+    assert event_time(0.0, 0.01) == 0.0
+
+
+def test_dependency_order():
+    cons = ssp.system_connections()
+    assert master.dependency_order(["Ins", "Imu", "Trajectory"], cons) == [
+        "Trajectory", "Imu", "Ins"]
+
+
+def test_block_ends():
+    assert master._block_ends(2500, 100, chunk=1000) == list(range(100, 2501, 100))
+    assert master._block_ends(7, 5, chunk=1000) == [5, 7]
+
+
+def test_csv_recorder_round_trip_and_atomicity(tmp_path):
+    path = tmp_path / "result.csv"
+    with CsvRecorder(path, ["time", "A.x", "A.n"]) as rec:
+        rec.write([0.0, 0.1, 1])
+        rec.write([0.01, 1 / 3, -2])
+        assert not path.exists()  # only a temporary file while writing
+    r = load_result(path)
+    assert r["A.x"].tolist() == [0.1, 1 / 3] and r["A.n"].tolist() == [1, -2]
+    assert r["A.n"].dtype == np.int64
+    with pytest.raises(RuntimeError):
+        with CsvRecorder(tmp_path / "other.csv", ["time"]) as rec:
+            rec.write([1.0])
+            raise RuntimeError
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["result.csv"]
