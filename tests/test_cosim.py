@@ -111,3 +111,21 @@ def test_euler_only_fails_loudly_through_fmus(real_ssp, tmp_path, case, extra, s
     assert summary["status"] == "failed"
     assert "Euler-Krylov algorithm reached its singularity" in summary["message"]
     assert math.isfinite(summary["t_s"]) and 0 < summary["t_s"] < stop
+
+
+@pytest.mark.parametrize("sets,step,match", [
+    (["Trajectory.earth_radius_m=-6371000"], None, "earth_radius_m.*minimum"),
+    (["Ins.max_step_s=0"], None, "max_step_s.*minimum"),
+    (["Imu.gyro_bias_x_radps=nan"], None, "gyro_bias_x_radps.*finite"),
+    (["Ins.algorithm=magic"], None, "algorithm = 'magic' is not one of"),
+    (["Trajectory.loop_start_s=1200"], None, "loop_start_s"),          # checked by the FMU itself
+    ([], 0.0, "step"),
+    ([], -0.01, "step"),
+])
+def test_bad_input_names_the_culprit_and_writes_nothing(real_ssp, tmp_path, sets, step, match):
+    from sins_fmu.errors import InputError
+    out = tmp_path / "out"
+    with pytest.raises(InputError, match=match):
+        master.run(real_ssp / "ssp" / "loop.ssp", sets=sets, stop_time=1.0, step_s=step, out_dir=out,
+                   progress=False)
+    assert not out.exists() or not any(out.iterdir())

@@ -638,6 +638,12 @@ def simulate(setup: Setup, out_dir, progress: bool = True, errors_module=None,
                 state["steps"] = max(0, round((f.t - t0) / h))
             if f.component in instances:
                 instances[f.component].mark_failed(getattr(f.exc, "status", None))
+            if recorder is None:
+                # failed before the first step: the FMU refused its parameters (its message names
+                # them) -- bad input, so nothing is written
+                for inst in instances.values():
+                    inst.free()
+                raise InputError(_fmu_error_message(f.exc, f.component, log)) from None
             err = SimulationError(_fmu_error_message(f.exc, f.component, log), f.t, list(log))
             for inst in instances.values():
                 inst.free()

@@ -54,6 +54,18 @@ def _lookup(component: str, name: str, variables: Mapping[str, Mapping], origin:
     return var
 
 
+def _check_range(var, x, origin: str, full: str, shown_value) -> None:
+    """The model description's min/max, checked here so that bad input fails before any FMU
+    is instantiated or anything is written (the FMU checks them again itself)."""
+    lo = getattr(var, "min", None)
+    hi = getattr(var, "max", None)
+    unit = getattr(var, "unit", None) or ""
+    if lo not in (None, "") and x < float(lo):
+        raise InputError(f"{origin}: {full} = {shown_value!r}: below the minimum {lo} {unit}".rstrip())
+    if hi not in (None, "") and x > float(hi):
+        raise InputError(f"{origin}: {full} = {shown_value!r}: above the maximum {hi} {unit}".rstrip())
+
+
 def _check_value(var, type_: str, value, origin: str, full: str, shown_value):
     if type_ == "Real":
         try:
@@ -63,11 +75,15 @@ def _check_value(var, type_: str, value, origin: str, full: str, shown_value):
         if not math.isfinite(x):
             raise InputError(f"{origin}: {full} = {shown_value!r}: a Real parameter must be "
                              "finite")
+        _check_range(var, x, origin, full, shown_value)
         return x
     try:
-        return coerce_value(value, type_)
+        v = coerce_value(value, type_)
     except (TypeError, ValueError) as e:
         raise InputError(f"{origin}: {full} = {shown_value!r}: {e}") from None
+    if type_ == "Integer":
+        _check_range(var, v, origin, full, shown_value)
+    return v
 
 
 def resolve_text(component: str, name: str, text: str, variables: Mapping[str, Mapping],

@@ -129,10 +129,16 @@ def plot_errors(result: np.ndarray, events: Sequence[dict], path, title: str = "
     return path
 
 
-def _positive(x: np.ndarray) -> np.ndarray:
+# below these |errors| are rounding: attitude errors are resolved to ~1e-16 rad, positions
+# are differences of ECEF vectors of 6.4e6 m (~1e-9 m)
+LOG_FLOOR = {"deg": 1e-14, "m": 1e-10}
+
+
+def _positive(x: np.ndarray, floor: float) -> np.ndarray:
+    """|x| for a log axis: zeros dropped, values below the rounding floor shown at the floor."""
     a = np.abs(np.asarray(x, dtype=float))
-    a[~(a > 0)] = np.nan  # log scale: drop zeros (e.g. at t0) instead of plotting -inf
-    return a
+    a[~(a > 0)] = np.nan
+    return np.maximum(a, floor)
 
 
 def plot_errors_log(result: np.ndarray, events: Sequence[dict], path,
@@ -153,7 +159,7 @@ def plot_errors_log(result: np.ndarray, events: Sequence[dict], path,
         drawn = False
         for i, (field, label) in enumerate(group):
             if field in names:
-                y = _positive(result[field])
+                y = _positive(result[field], LOG_FLOOR[unit])
                 if np.any(np.isfinite(y)):
                     color, ls, lw = styles[i % len(styles)]
                     ax.semilogy(t, y, lw=lw, ls=ls, color=color, label=label, zorder=2)
