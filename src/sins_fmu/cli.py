@@ -59,6 +59,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="recording interval in s (default 1.0)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
+
+    from .allan_cli import add_parser as add_allan_parser
+    add_allan_parser(sub)
     return p
 
 
@@ -102,6 +105,9 @@ def main(argv=None) -> int:
     try:
         if args.command == "build":
             return _build(args)
+        if args.command == "allan":
+            from .allan_cli import main_allan
+            return main_allan(args)
         return _run(args)
     except InputError as e:
         _fail(str(e), EXIT_INPUT)

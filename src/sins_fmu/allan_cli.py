@@ -1,0 +1,280 @@
+"""``sins-fmu allan fit|synth``: Allan analysis of a recorded IMU file and noise synthesis.
+
+Hook into ``sins_fmu.cli``: ``add_parser(subparsers)`` adds the ``allan`` command,
+``main_allan(args)`` runs it and returns the exit code (0 ok, 2 bad input: one line
+``sins-fmu: error: ...`` on stderr).  ``python -m sins_fmu.allan_cli ...`` runs it stand-alone.
+
+``sins-fmu allan fit FILE [--format csv|psins] [--t-start S --t-end S] [--tau-min S --tau-max S]
+[--fit-q] [--ssv OUT.ssv] [--out DIR] [--seed N] [--no-plots]``
+    prints the coefficients with 1-sigma uncertainties and the noise-/motion-dominated tau
+    ranges per channel; writes ``DIR/allan_<stem>.png`` (recorded vs synthesized, figure 3),
+    ``DIR/synth_<stem>.png`` (synthesized signals, figure 4), ``DIR/allan_<stem>.csv`` (the
+    curves and the per-tau classification) and optionally the Imu parameter set (SSV).
+``sins-fmu allan synth (--ssv F | --coef SPEC ...) --duration S --rate HZ [--seed N] --out CSV
+[--plot PNG]``
+    writes increments ``t_s,dthx[rad],...,dvz[m/s]`` (readable by ``allan fit``).
+    SPEC: ``CHANNEL:N=..,B=..,t_c=..,K=..,q=..`` (SI; CHANNEL gyro_x..accel_z, or gyro / accel
+    for all three axes); omitted coefficients are 0 (t_c 100 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+PROG = "sins-fmu"
+EXIT_OK, EXIT_INPUT = 0, 2
+_UNITS = {"gyro": {"N": "rad/sqrt(s)", "B": "rad/s", "t_c": "s", "K": "rad/s/sqrt(s)",
+                   "q": "rad"},
+          "accel": {"N": "m/s/sqrt(s)", "B": "m/s^2", "t_c": "s", "K": "m/s^2/sqrt(s)",
+                    "q": "m/s"}}
+_CSV_COLUMNS = {"gyro_x": "dthx[rad]", "gyro_y": "dthy[rad]", "gyro_z": "dthz[rad]",
+                "accel_x": "dvx[m/s]", "accel_y": "dvy[m/s]", "accel_z": "dvz[m/s]"}
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Add ``allan`` (with ``fit`` and ``synth``) to an argparse subparsers object."""
+    a = subparsers.add_parser("allan", help="Allan-variance noise analysis: fit recorded IMU "
+                              "signals, synthesize noise from coefficients")
+    sub = a.add_subparsers(dest="allan_command", metavar="ACTION")
+    sub.required = True
+    f = sub.add_parser("fit", help="fit N, B (t_c), K, q to a recorded file")
+    f.add_argument("file", type=Path, help="record: CSV (t_s, name[unit] ...) or PSINS .imu")
+    f.add_argument("--format", choices=("csv", "psins"), default=None,
+                   help="file format (default from the suffix: .csv, .imu)")
+    f.add_argument("--t-start", type=float, default=None, metavar="S", help="window start (s)")
+    f.add_argument("--t-end", type=float, default=None, metavar="S", help="window end (s)")
+    f.add_argument("--tau-min", type=float, default=None, metavar="S",
+                   help="smallest tau used in the fit (s)")
+    f.add_argument("--tau-max", type=float, default=None, metavar="S",
+                   help="largest tau used in the fit (s; at most duration / 8)")
+    f.add_argument("--fit-q", action="store_true", help="fit q even when the file gives its "
+                   "quantization count (PSINS LSB); default: fixed to it")
+    f.add_argument("--ssv", type=Path, default=None, metavar="OUT.ssv",
+                   help="write the fitted Imu noise parameters as an SSV")
+    f.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="folder for plots and the curve table (default results/allan/<stem>)")
+    f.add_argument("--seed", type=int, default=0, help="seed of the synthesized comparison")
+    f.add_argument("--no-plots", action="store_true", help="no figures, no synthesis")
+    s = sub.add_parser("synth", help="synthesize noise increments from coefficients")
+    src = s.add_mutually_exclusive_group(required=True)
+    src.add_argument("--ssv", type=Path, default=None, metavar="F",
+                     help="Imu noise parameter set (as written by 'allan fit --ssv')")
+    src.add_argument("--coef", action="append", default=None, metavar="SPEC",
+                     help="CHANNEL:N=..,B=..,t_c=..,K=..,q=.. (repeatable)")
+    s.add_argument("--duration", type=float, required=True, metavar="S", help="length (s)")
+    s.add_argument("--rate", type=float, required=True, metavar="HZ", help="sampling rate")
+    s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    s.add_argument("--out", type=Path, required=True, metavar="CSV", help="output CSV")
+    s.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                   help="also plot the synthesized signals")
+    return a
+
+
+def parse_coef_specs(specs) -> dict:
+    """``["gyro:N=1e-5,B=2e-6", "accel_x:N=1e-4"]`` -> ``{channel: AllanCoefficients}``."""
+    from sins_core.noise import AllanCoefficients
+
+    from .allan_io import CHANNELS
+
+    out = {}
+    for spec in specs:
+        name, sep, body = spec.partition(":")
+        name = name.strip()
+        chans = [c for c in CHANNELS if c.startswith(name + "_")] if name in ("gyro", "accel") \
+            else ([name] if name in CHANNELS else [])
+        if not sep or not chans:
+            raise InputError(f"--coef {spec!r}: expected CHANNEL:N=..,B=.. with CHANNEL one of "
+                             f"{', '.join(CHANNELS)}, gyro, accel")
+        kw = {}
+        for item in filter(None, (p.strip() for p in body.split(","))):
+            k, eq, v = item.partition("=")
+            k = k.strip()
+            if not eq or k not in ("N", "B", "t_c", "K", "q"):
+                raise InputError(f"--coef {spec!r}: {item!r} is not one of N=, B=, t_c=, K=, "
+                                 f"q=")
+            try:
+                kw[k] = float(v)
+            except ValueError:
+                raise InputError(f"--coef {spec!r}: {k} = {v!r} is not a number") from None
+        try:
+            coef = AllanCoefficients(**kw)
+        except ValueError as e:
+            raise InputError(f"--coef {spec!r}: {e}") from None
+        for c in chans:
+            out[c] = coef
+    return out
+
+
+def synthesize_channels(coefs: dict, rate_hz: float, duration_s: float, seed: int):
+    """-> (t_s, ``{channel: increments}``) of noise for zero motion (``sins_core.noise``)."""
+    from sins_core.noise import synthesize
+
+    for name, v in (("--rate", rate_hz), ("--duration", duration_s)):
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"{name} {v!r} must be finite and > 0")
+    n = int(round(duration_s * rate_hz))
+    if n < 1:
+        raise InputError(f"--duration {duration_s!r} s at --rate {rate_hz!r} Hz gives no sample")
+    chans = list(coefs)
+    x = synthesize([coefs[c] for c in chans], np.random.default_rng(seed), 1.0 / rate_hz, n)
+    t = np.arange(1, n + 1) / rate_hz
+    return t, {c: x[:, i] for i, c in enumerate(chans)}
+
+
+def write_increments_csv(path, t, increments: dict) -> Path:
+    """CSV ``t_s,dthx[rad],...`` (repr precision) readable by ``allan_io.read_csv``."""
+    from .fileio import atomic_path
+
+    chans = [c for c in _CSV_COLUMNS if c in increments]
+    data = np.column_stack([t] + [increments[c] for c in chans])
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        np.savetxt(tmp, data, delimiter=",", fmt="%.17g", comments="",
+                   header=",".join(["t_s"] + [_CSV_COLUMNS[c] for c in chans]))
+    return path
+
+
+def _fmt(value, err) -> str:
+    if err is None or not math.isfinite(err):
+        return f"{value:.4g} (fixed)" if value else "0"
+    return f"{value:.4g} ± {err:.2g}" if value > 0 else f"0 (< {err:.2g})"
+
+
+def _ranges(ranges) -> str:
+    return ", ".join(f"{lo:.3g}-{hi:.3g}" if lo != hi else f"{lo:.3g}" for lo, hi in ranges) \
+        or "none"
+
+
+def _print_fits(rec, fits, fixed_q: bool) -> None:
+    print(f"{rec.source}: {len(rec.t_s)} samples at {rec.rate_hz:g} Hz, "
+          f"t = {rec.t_s[0] - rec.dt_s:g} to {rec.t_s[-1]:g} s"
+          + ("; q fixed to the file's LSB" if fixed_q else ""))
+    for ch, f in fits.items():
+        kind = ch.split("_")[0]
+        u = _UNITS[kind]
+        c = f.coefs
+        print(f"{ch}:")
+        for k in ("N", "B", "t_c", "K", "q"):
+            v, e = getattr(c, k), f.err[k]
+            if k in f.fixed:
+                text = f"{v:.4g} (fixed)"
+            elif k == "t_c" and c.B == 0:
+                text = "- (no bias-instability term)"
+            else:
+                text = _fmt(v, e)
+            print(f"  {k:<4}{text:<28} {u[k]}")
+        if kind == "gyro":
+            print(f"  (N = {c.N * 180 / math.pi * 60:.3g} deg/sqrt(h), "
+                  f"B = {c.B * 180 / math.pi * 3600:.3g} deg/h)")
+        lo, hi = f.fitted_range()
+        print(f"  fitted {int(f.fitted.sum())} taus in {lo:.3g}-{hi:.3g} s, "
+              f"chi2/dof {f.chi2_red:.2f}")
+        print(f"  noise-dominated  tau (s): {_ranges(f.noise_ranges())}")
+        print(f"  motion-dominated tau (s): {_ranges(f.motion_ranges())}")
+        below = f.ranges(f.reason == "below")
+        if below:
+            print(f"  model above the record at tau (s): {_ranges(below)}")
+        for note in f.notes:
+            print(f"  note: {note}")
+
+
+def _write_table(path, fits, synth) -> Path:
+    from .fileio import atomic_write_text
+
+    lines = ["channel,tau_s,adev,adev_err,n_clusters,model_adev,synth_adev,dominated,reason"]
+    for ch, f in fits.items():
+        s = synth.get(ch) if synth else None
+        for i, tau in enumerate(f.curve.taus):
+            sv = repr(float(s.adev[i])) if s is not None and i < len(s.adev) else ""
+            lines.append(",".join([ch, repr(float(tau)), repr(float(f.curve.adev[i])),
+                                   repr(float(f.curve.err[i])), str(int(f.curve.n_clusters[i])),
+                                   repr(float(f.model_adev[i])), sv,
+                                   "motion" if f.motion[i] else "noise", str(f.reason[i])]))
+    return atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def _fit(args) -> int:
+    from .allan import allan_deviation, analyse_record, write_imu_ssv
+    from .allan_io import read_record
+
+    rec = read_record(args.file, args.format)
+    if args.t_start is not None or args.t_end is not None:
+        rec = rec.window(args.t_start, args.t_end)
+    fits = analyse_record(rec, tau_min=args.tau_min, tau_max=args.tau_max,
+                          fix_known_quantization=not args.fit_q)
+    _print_fits(rec, fits, bool(rec.quantization) and not args.fit_q)
+    coefs = {ch: f.coefs for ch, f in fits.items()}
+    if args.ssv is not None:
+        print(f"ssv      {write_imu_ssv(args.ssv, coefs)}")
+    out = args.out if args.out is not None else Path("results") / "allan" / args.file.stem
+    synth = {}
+    if not args.no_plots:
+        from .allan_plots import plot_allan, plot_signals
+
+        t, inc = synthesize_channels(coefs, rec.rate_hz, rec.duration_s, args.seed)
+        taus = next(iter(fits.values())).curve.taus
+        synth = {ch: allan_deviation(inc[ch] * rec.rate_hz, rec.rate_hz, taus) for ch in inc}
+        stem = args.file.stem
+        print(f"figure   {plot_allan(fits, synth, out / f'allan_{stem}.png', title=stem)}")
+        shown = t <= min(t[-1], 60.0)
+        rates = {c: v[shown] * rec.rate_hz for c, v in inc.items()}
+        path = plot_signals(t[shown], rates, out / f"synth_{stem}.png",
+                            title=f"synthesized from the fit of {stem} (first 60 s)")
+        print(f"figure   {path}")
+    print(f"table    {_write_table(out / f'allan_{args.file.stem}.csv', fits, synth)}")
+    return EXIT_OK
+
+
+def _synth(args) -> int:
+    from .allan import read_imu_ssv
+
+    coefs = read_imu_ssv(args.ssv) if args.ssv is not None else parse_coef_specs(args.coef)
+    t, inc = synthesize_channels(coefs, args.rate, args.duration, args.seed)
+    print(f"csv      {write_increments_csv(args.out, t, inc)}  ({len(t)} samples, "
+          f"{', '.join(inc)})")
+    if args.plot is not None:
+        from .allan_plots import plot_signals
+
+        rates = {c: v * args.rate for c, v in inc.items()}
+        print(f"figure   {plot_signals(t, rates, args.plot)}")
+    return EXIT_OK
+
+
+def main_allan(args) -> int:
+    """Run ``allan fit`` / ``allan synth``; bad input -> one error line, exit code 2."""
+    try:
+        return _fit(args) if args.allan_command == "fit" else _synth(args)
+    except InputError as e:
+        print(f"{PROG}: error: {str(e).splitlines()[0] if str(e) else type(e).__name__}",
+              file=sys.stderr)
+        return EXIT_INPUT
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # the CLI's format and exit code for usage errors
+        self.print_usage(sys.stderr)
+        print(f"{PROG}: error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_INPUT)
+
+
+def main(argv=None) -> int:
+    """Stand-alone entry: ``python -m sins_fmu.allan_cli fit ...`` (= ``sins-fmu allan fit``)."""
+    p = _Parser(prog=PROG)
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    add_parser(sub)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] != "allan":
+        argv = ["allan"] + argv
+    return main_allan(p.parse_args(argv))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

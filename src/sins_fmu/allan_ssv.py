@@ -1,0 +1,105 @@
+"""The Imu FMU's noise parameters from ``{channel: AllanCoefficients}`` and back (SSV files).
+
+Names ``{kind}_{term}_{axis}{unit suffix}`` for kind gyro / accel and axis x, y, z (body axes):
+
+=========================  ==========================  =================================
+gyro                       accel                       coefficient (``sins_core.noise``)
+=========================  ==========================  =================================
+``gyro_arw_x_radpsqrts``   ``accel_vrw_x_mpspsqrts``   N  white rate noise
+``gyro_bi_x_radps``        ``accel_bi_x_mps2``         B  bias instability (IEEE 952)
+``gyro_bi_tc_x_s``         ``accel_bi_tc_x_s``         t_c  Gauss-Markov correlation time
+``gyro_rrw_x_radpspsqrts`` ``accel_rrw_x_mps2psqrts``  K  rate random walk
+``gyro_quant_x_rad``       ``accel_quant_x_mps``       q  quantization count
+=========================  ==========================  =================================
+
+Units: N rad/sqrt(s), m/s/sqrt(s); B rad/s, m/s^2; t_c s; K rad/s/sqrt(s), m/s^2/sqrt(s);
+q rad, m/s.
+``psqrts`` reads "per square root of a second".  SSP/FMI units have integer base-unit exponents
+only, so the square-root units cannot be declared: those parameters carry their unit in the name
+and no ``unit`` attribute; the others carry ``rad/s``, ``m/s2``, ``s``, ``rad``, ``m/s``.
+B is the flicker-floor coefficient, not the Gauss-Markov std (``sins_core.noise.sigma_b_from_B``).
+"""
+
+from __future__ import annotations
+
+from sins_core.noise import AllanCoefficients
+
+from .allan_io import CHANNELS
+from .errors import InputError
+
+PARAMS = ("N", "B", "t_c", "K", "q")
+
+#: (prefix, coefficient, SSV unit or None) -> parameter ``{kind}_{prefix}_{axis}{suffix}``.
+#: Units with a square root of seconds have no SSP/FMI base-unit form (integer exponents
+#: only), so those parameters carry their unit in the name only.
+_PARAM_SPEC = {
+    "gyro": (("arw", "N", "_radpsqrts", None), ("bi", "B", "_radps", "rad/s"),
+             ("bi_tc", "t_c", "_s", "s"), ("rrw", "K", "_radpspsqrts", None),
+             ("quant", "q", "_rad", "rad")),
+    "accel": (("vrw", "N", "_mpspsqrts", None), ("bi", "B", "_mps2", "m/s2"),
+              ("bi_tc", "t_c", "_s", "s"), ("rrw", "K", "_mps2psqrts", None),
+              ("quant", "q", "_mps", "m/s")),
+}
+
+
+def parameter_name(channel: str, coefficient: str) -> tuple[str, str | None]:
+    """Imu parameter name and unit of ``coefficient`` of ``channel`` (e.g. 'gyro_x', 'N' ->
+    ('gyro_arw_x_radpsqrts', None))."""
+    kind, axis = channel.split("_")
+    for prefix, coef, suffix, unit in _PARAM_SPEC[kind]:
+        if coef == coefficient:
+            return f"{kind}_{prefix}_{axis}{suffix}", unit
+    raise KeyError(coefficient)
+
+
+def imu_parameters(coefs: dict, component: str = "Imu") -> dict[str, tuple[float, str | None]]:
+    """``{channel: AllanCoefficients}`` -> ``{"Imu.<name>": (value, unit)}`` for all 30."""
+    out = {}
+    for ch in CHANNELS:
+        c = coefs.get(ch, AllanCoefficients())
+        for k in PARAMS:
+            name, unit = parameter_name(ch, k)
+            out[f"{component}.{name}"] = (float(getattr(c, k)), unit)
+    return out
+
+
+class _Var:
+    """Minimal stand-in for an fmpy ModelVariable (type and unit) for ``ssv.write_ssv``."""
+
+    def __init__(self, unit):
+        self.type, self.unit = "Real", unit
+
+
+def write_imu_ssv(path, coefs: dict, component: str = "Imu", name: str | None = None):
+    """Write the noise parameters of ``{channel: AllanCoefficients}`` as an SSV (all six
+    channels; missing ones as zero noise) with hierarchical names ``Imu.<param>``."""
+    from .ssp import write_ssv
+
+    params = imu_parameters(coefs, component)
+    return write_ssv(path, {k: v for k, (v, _) in params.items()}, name=name,
+                     variables={k: _Var(u) for k, (_, u) in params.items()})
+
+
+def read_imu_ssv(path) -> dict[str, AllanCoefficients]:
+    """Read the noise parameters back (names bare or ``Imu.``-prefixed); a channel none of whose
+    parameters appear is left out; a partly given channel takes defaults for the rest."""
+    from .ssp import ssv_values
+
+    raw = ssv_values(path)
+    values = {k.split(".", 1)[1] if "." in k else k: v for k, v in raw.items()}
+    known = {parameter_name(ch, k)[0] for ch in CHANNELS for k in PARAMS}
+    out = {}
+    for ch in CHANNELS:
+        kw = {}
+        for k in PARAMS:
+            pname = parameter_name(ch, k)[0]
+            if pname in values:
+                kw[k] = values[pname]
+        if kw:
+            try:
+                out[ch] = AllanCoefficients(**kw)
+            except ValueError as e:
+                raise InputError(f"{path}: {ch}: {e}") from None
+    if not out:
+        raise InputError(f"{path}: no Imu noise parameters (e.g. {sorted(known)[0]!r})")
+    return out
