@@ -129,3 +129,38 @@ def test_bad_input_names_the_culprit_and_writes_nothing(real_ssp, tmp_path, sets
         master.run(real_ssp / "ssp" / "loop.ssp", sets=sets, stop_time=1.0, step_s=step, out_dir=out,
                    progress=False)
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_non_finite_input_mid_run_is_an_error_status_not_nan(real_fmus):
+    """The real Ins FMU given a NaN rate: a non-OK status with a message naming the input, the
+    host survives, the outputs keep their last finite values."""
+    from fmpy import extract
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
+    from sins_fmu import fmulog
+
+    md = read_model_description(str(real_fmus["Ins"]))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(real_fmus["Ins"])),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="ins_nan")
+    with fmulog.collecting() as log:
+        fmu.instantiate(callbacks=fmulog.CALLBACKS, loggingOn=True)
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.setReal([vr["f_b_y_mps2"]], [9.8])
+        fmu.exitInitializationMode()
+        f_in = [vr[f"f_b_{a}_mps2"] for a in "xyz"] + [vr["dv_y_mps"], vr["alt_aid_m"]]
+        fmu.setReal(f_in, [0.0, 9.8, 0.0, 0.098, 100.0])
+        fmu.doStep(0.0, 0.01)
+        lat_ok = fmu.getReal([vr["lat_rad"]])[0]
+        fmu.setReal([vr["omega_ib_b_x_radps"]], [float("nan")])
+        with pytest.raises(FMICallException):
+            fmu.doStep(0.01, 0.01)
+        text = fmulog.format_messages(log, min_status=1)
+        assert "omega_ib_b_x_radps" in text and "nan" in text.lower()
+        outs = fmu.getReal([v.valueReference for v in md.modelVariables
+                            if v.causality == "output" and v.type == "Real"])
+        assert all(math.isfinite(x) for x in outs)
+        assert fmu.getReal([vr["lat_rad"]])[0] == lat_ok
+        fmu.terminate()
+        fmu.freeInstance()
