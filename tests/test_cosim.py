@@ -51,8 +51,14 @@ def test_every_fmu_passes_fmpy_validate(real_fmus):
 
 def test_ideal_sensors_zero_every_error_parameter(real_fmus):
     md = read_model_description(str(real_fmus["Imu"]))
-    errs = [v.name for v in md.modelVariables if v.causality == "parameter" and v.type == "Real"]
+    # every Real parameter is an error term except the bias-instability correlation times
+    errs = [v.name for v in md.modelVariables if v.causality == "parameter" and v.type == "Real"
+            and not v.name.endswith("_s")]
+    assert len(errs) == 2 * (10 * 3 - 3 + 6)
     assert sorted(f"Imu.{n}" for n in errs) == sorted(scenarios.IDEAL_SENSORS)
+    # ... and every one of them defaults to a non-zero paper value or to zero by choice; the
+    # ideal set switches each off
+    assert {v.name: float(v.start) for v in md.modelVariables if v.name == "gyro_bias_x_radps"}["gyro_bias_x_radps"] > 0
     assert all(v == 0.0 for v in scenarios.IDEAL_SENSORS.values())
 
 

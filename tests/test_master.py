@@ -135,7 +135,8 @@ def test_recording_interval_and_summary_contract(pole, tmp_path):
         assert key in r.dtype.names
     on_disk = json.loads((out / "summary.json").read_text())
     assert SUMMARY_KEYS <= set(on_disk)
-    assert set(on_disk["final"]) == E_KEYS and set(on_disk["max_abs"]) == E_KEYS
+    # the contract keys, plus the added reported-heading difference
+    assert set(on_disk["final"]) == E_KEYS | {"psi_output_deg"} and set(on_disk["max_abs"]) == set(on_disk["final"])
     assert on_disk["scenario"] == "pole_crossing" and on_disk["status"] == "ok"
     assert on_disk["stop_time_s"] == 3.0 and on_disk["step_s"] == 0.01 and on_disk["steps"] == 300
     assert isinstance(on_disk["wall_s"], float) and on_disk["wall_s"] > 0
@@ -181,12 +182,15 @@ def test_events_in_a_real_run(pole, tmp_path):
 
 
 def test_compare_with_fmpy_simulate_ssp(pole, tmp_path):
+    from sins_core.scenarios import IDEAL_SENSORS
+    # ideal sensors: a noisy IMU's draws follow its step count, which the Jacobi delay offsets
     h, stop = 0.01, 5.0
-    ref = master.run_simulate_ssp(pole, stop, h)
+    ref = master.run_simulate_ssp(pole, stop, h, extra=IDEAL_SENSORS)
     names = [f"{c.start_element}.{c.start_connector}" for c in ssp.system_connections()]
     out = tmp_path / "cmp"
-    master.run(pole, stop_time=stop, out_dir=out, output_interval_s=h, progress=False,
-               plots=False, record=[n for n in names if n.startswith("Imu.")])
+    master.run(pole, ssv=[pole.parent / "ideal_sensors.ssv"], stop_time=stop, out_dir=out,
+               output_interval_s=h, progress=False, plots=False,
+               record=[n for n in names if n.startswith("Imu.")])
     ours = load_result(out / "result.csv")
     n = len(ours) - 1  # 500 steps
     assert len(ref) >= n

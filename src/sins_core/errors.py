@@ -13,7 +13,8 @@ Position: the ECEF difference ``r_ins - r_true`` in the true local *grid* frame:
 horizontal part of the track's great-circle normal (constant in ECEF), grid north = up x east. At
 the start of a northbound track grid north/east are geographic north/east; unlike geographic axes
 the grid frame is continuous across the pole (past it, grid north points along the track, i.e.
-geographic south). alt_m is the altitude difference.
+geographic south). alt_m is the altitude difference. psi_output_deg is the difference of the
+reported true headings (see :func:`heading_output_error_deg`).
 """
 import math
 
@@ -22,7 +23,7 @@ import numpy as np
 from . import earth
 from .rotations import quat_axis, quat_conj, quat_mul, quat_to_dcm, quat_to_rotvec
 
-ERROR_KEYS = ("pitch_deg", "roll_deg", "heading_deg", "north_m", "east_m", "horizontal_m", "alt_m")
+ERROR_KEYS = ("pitch_deg", "roll_deg", "heading_deg", "north_m", "east_m", "horizontal_m", "alt_m", "psi_output_deg")
 
 
 def grid_normal_e(lat0_rad, lon0_rad, azimuth0_rad):
@@ -45,8 +46,21 @@ def navigation_errors(truth, ins, grid_normal):
     r_i = _stack(ins, "r_e_", ("x_m", "y_m", "z_m"))
     q_t = _stack(truth, "q_be_", "0123")
     q_i = _stack(ins, "q_be_", "0123")
-    return errors_from_arrays(r_t, q_t, np.asarray(truth["alt_m"], float), r_i, q_i,
-                              np.asarray(ins["alt_m"], float), grid_normal)
+    out = errors_from_arrays(r_t, q_t, np.asarray(truth["alt_m"], float), r_i, q_i,
+                             np.asarray(ins["alt_m"], float), grid_normal)
+    out["psi_output_deg"] = heading_output_error_deg(truth["psi_rad"], ins["psi_rad"])
+    return out
+
+
+def heading_output_error_deg(psi_true_rad, psi_ins_rad):
+    """Difference of the *reported* true headings (the paper's delta Psi), wrapped to +-180 deg.
+
+    Unlike heading_deg it compares each heading with north at its own position, so near a pole
+    it also contains the convergence of the meridians between the true and computed positions
+    (delta lambda sin phi); it is undefined at the pole itself.
+    """
+    d = np.asarray(psi_ins_rad, float) - np.asarray(psi_true_rad, float)
+    return np.degrees((d + math.pi) % (2 * math.pi) - math.pi)
 
 
 def errors_from_arrays(r_t, q_t, alt_t, r_i, q_i, alt_i, grid_normal):

@@ -1,33 +1,220 @@
-"""Sensor model between the true motion and the INS (error-free path + deterministic terms).
+"""Sensor model between the true motion and the INS: deterministic errors and Allan-variance noise.
 
-Per axis (body axes x forward, y up, z right), for the gyros and likewise the accelerometers:
+Per sensor triad (gyros: x = omega_ib_b [rad/s]; accelerometers: x = f_b [m/s^2]), body axes
+x forward, y up, z right. The measured signal is
 
-    omega_meas = (1 + sf) * omega_true + bias
-    dtheta_meas = (1 + sf) * dtheta_true + bias * H      (H: the communication step)
+    x_m = (I + M) (x + sf * x + asym * |x| + k2 * x^2) + bias + noise
 
-Signs: a positive bias adds to the measured rate / specific force; a positive scale-factor error
-magnifies it. With every term zero the outputs equal the inputs bit for bit.
+- ``bias``: adds to the measured value (gyro drift, accelerometer zero offset);
+- ``sf``: scale-factor error, positive magnifies; ``asym``: scale-factor asymmetry, the slope
+  is (1 + sf + asym) for positive and (1 + sf - asym) for negative inputs; ``k2``: quadratic
+  nonlinearity [s/rad or s^2/m];
+- ``M``: small misalignment / non-orthogonality, ``M[i, j]`` (i != j) the sensitivity of axis i
+  to input j [rad]; the diagonal is unused;
+- ``noise``: the Allan-variance process of :mod:`sins_core.noise` (N, B with t_c, K, Q, and the
+  physical quantizer q on the increments with the remainder carried), sampled exactly for any
+  step, so the statistics do not depend on the communication step.
+
+The increments over a step apply the same terms to the integrals: the linear terms exactly;
+``|x|`` and ``x^2`` are integrated over the straight line between the step's end samples
+(second order in the step; these terms are of order 1e-6 of the signal, so the residual is far
+below every other error). With every term zero the outputs equal the inputs bit for bit.
 """
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field, fields
 
 import numpy as np
+
+from . import noise
+
+AXES = ("x", "y", "z")
+MIS_PAIRS = ("xy", "xz", "yx", "yz", "zx", "zy")
+_DEG_H = math.pi / 180 / 3600
+
+# Parameters of the Imu FMU, one table per triad: (name pattern, "{}" for the axis; unit; display
+# unit; description; default; min). Defaults are the paper's values (DIGEST.md); the white noise
+# sits inside its per-sample standard-deviation range at 100 Hz (gyro 4.5e-5 deg/s, accelerometer
+# 4e-4 m/s^2). The rows follow PARAMETER_KEYS.
+PARAMETER_KEYS = ("bias", "sf", "sf_asym", "nonlin", "N", "B", "t_c", "K", "Q", "q")
+NOISE_KEYS = ("N", "B", "t_c", "K", "Q", "q")
+GYRO_PARAMETERS = (
+    ("gyro_bias_{}_radps", "rad/s", "deg/h", "gyro bias (drift) {}; adds to the measured rate", 0.005 * _DEG_H, None),
+    ("gyro_sf_{}", "1", "ppm", "gyro scale-factor error {}; measured = (1 + sf) * true", 0.8e-4, None),
+    ("gyro_sf_asym_{}", "1", "ppm", "gyro scale-factor asymmetry {}: slope 1 + sf +- asym for +- rates", 0.8e-6, None),
+    ("gyro_nonlin_{}_sprad", "s/rad", None, "gyro quadratic nonlinearity {}: + k2 * rate^2", 0.0, None),
+    ("gyro_arw_{}_radpsqrts", "rad/sqrt(s)", "deg/sqrt(h)", "gyro angle random walk N {} (white rate noise)", 7.854e-8, 0.0),
+    ("gyro_bi_{}_radps", "rad/s", "deg/h", "gyro bias instability B {} (Gauss-Markov, flicker-floor equivalent)",
+     0.002 * _DEG_H, 0.0),
+    ("gyro_bi_tc_{}_s", "s", None, "correlation time t_c of the gyro bias instability {}", 100.0, 1e-6),
+    ("gyro_rrw_{}_radpspsqrts", "rad/s/sqrt(s)", None, "gyro rate random walk K {}", 0.0, 0.0),
+    ("gyro_qn_{}_rad", "rad", None, "gyro angle white noise Q {} (IEEE 952 quantization noise)", 0.0, 0.0),
+    ("gyro_quant_{}_rad", "rad", None, "gyro increment LSB {} (0: none; the remainder is carried)", 0.0, 0.0),
+)
+ACCEL_PARAMETERS = (
+    ("accel_bias_{}_mps2", "m/s2", "mg", "accelerometer bias {}; adds to the measured f", 4e-4, None),
+    ("accel_sf_{}", "1", "ppm", "accelerometer scale-factor error {}", 1e-4, None),
+    ("accel_sf_asym_{}", "1", "ppm", "accelerometer scale-factor asymmetry {}", 0.0, None),
+    ("accel_nonlin_{}_s2pm", "s2/m", None, "accelerometer quadratic nonlinearity {}: + k2 * f^2", 0.0, None),
+    ("accel_vrw_{}_mpspsqrts", "m/s/sqrt(s)", None, "accelerometer velocity random walk N {}", 4.0e-5, 0.0),
+    ("accel_bi_{}_mps2", "m/s2", "mg", "accelerometer bias instability B {}", 2.0e-5, 0.0),
+    ("accel_bi_tc_{}_s", "s", None, "correlation time t_c of the accelerometer bias instability {}", 100.0, 1e-6),
+    ("accel_rrw_{}_mps2psqrts", "m/s2/sqrt(s)", None, "accelerometer rate random walk K {}", 0.0, 0.0),
+    ("accel_qn_{}_mps", "m/s", None, "accelerometer velocity white noise Q {}", 0.0, 0.0),
+    ("accel_quant_{}_mps", "m/s", None, "accelerometer increment LSB {} (0: none)", 0.0, 0.0),
+)
+
+
+def triad_parameters(table, prefix):
+    """Flattened (name, unit, display unit, description, default, min) rows incl. misalignments."""
+    out = [(n.format(a), u, du, d.format(a), v, lo) for n, u, du, d, v, lo in table for a in AXES]
+    out += [(f"{prefix}_mis_{ij}_rad", "rad", None, f"{prefix} misalignment: sensitivity of axis {ij[0]} to input {ij[1]}",
+             0.0, None) for ij in MIS_PAIRS]
+    return out
+
+
+PARAMETERS = triad_parameters(GYRO_PARAMETERS, "gyro") + triad_parameters(ACCEL_PARAMETERS, "accel")
+# every sensor-error parameter (the correlation times are not errors)
+ERROR_PARAMETERS = tuple(row[0] for row in PARAMETERS if "_tc_" not in row[0])
+
+
+@dataclass(frozen=True)
+class TriadErrors:
+    """Errors of three sensors of one kind (each field one value per axis, SI)."""
+    bias: tuple = (0.0, 0.0, 0.0)
+    sf: tuple = (0.0, 0.0, 0.0)
+    sf_asym: tuple = (0.0, 0.0, 0.0)
+    nonlin: tuple = (0.0, 0.0, 0.0)
+    mis: tuple = (0.0,) * 6                       # in the order of MIS_PAIRS
+    noise: tuple = field(default_factory=lambda: (noise.AllanCoefficients(),) * 3)
+
+    def __post_init__(self):
+        for f in fields(self):
+            if f.name == "noise":
+                continue
+            v = np.asarray(getattr(self, f.name), dtype=float)
+            if not np.all(np.isfinite(v)):
+                raise ValueError(f"sensor error {f.name} = {tuple(v)} must be finite")
+        if len(self.noise) != 3:
+            raise ValueError("noise needs one AllanCoefficients per axis")
+
+    def mis_matrix(self):
+        m = np.zeros((3, 3))
+        for (i, j), v in zip(((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1)), self.mis):
+            m[i, j] = v
+        return m
+
+    def deterministic_is_zero(self):
+        return not any(np.any(np.asarray(getattr(self, n)) != 0.0) for n in ("bias", "sf", "sf_asym", "nonlin", "mis"))
+
+    def noise_is_zero(self):
+        return all(c == noise.AllanCoefficients(t_c=c.t_c) for c in self.noise)
 
 
 @dataclass(frozen=True)
 class ImuErrors:
-    gyro_bias_radps: tuple = (0.0, 0.0, 0.0)
-    gyro_sf: tuple = (0.0, 0.0, 0.0)
-    accel_bias_mps2: tuple = (0.0, 0.0, 0.0)
-    accel_sf: tuple = (0.0, 0.0, 0.0)
+    gyro: TriadErrors = TriadErrors()
+    accel: TriadErrors = TriadErrors()
 
     def is_ideal(self):
-        return not any(np.any(np.asarray(v) != 0.0) for v in self.__dict__.values())
+        return all(t.deterministic_is_zero() and t.noise_is_zero() for t in (self.gyro, self.accel))
 
 
-def measure(err, omega, f, dtheta, dv, h):
-    """Measured (omega, f, dtheta, dv) from true ones (arrays (..., 3)); exact pass-through if ideal."""
-    if err.is_ideal():
+class _Triad:
+    """One triad's model state: last true sample, noise state and its discretization."""
+
+    def __init__(self, err, rng):
+        self.err = err
+        self.one_plus_m = np.eye(3) + err.mis_matrix()
+        self.mis = bool(np.any(err.mis_matrix()))
+        self.sf = 1.0 + np.asarray(err.sf, float)
+        self.asym = np.asarray(err.sf_asym, float)
+        self.k2 = np.asarray(err.nonlin, float)
+        self.bias = np.asarray(err.bias, float)
+        self.nonlinear = bool(np.any(self.asym) or np.any(self.k2))
+        self.det = not err.deterministic_is_zero()
+        self.noisy = not err.noise_is_zero()
+        self.state = noise.new_state(3, list(err.noise), rng) if self.noisy else None
+        self.disc = None
+        self.disc_h = None
+        self.x0 = None
+
+    def _shape(self, v):
+        return self.one_plus_m @ v if self.mis else v
+
+    def sample(self, x):
+        if not self.det:
+            return x
+        y = self.sf * x
+        if self.nonlinear:
+            y = y + self.asym * np.abs(x) + self.k2 * x * x
+        return self._shape(y) + self.bias
+
+    def increment(self, x0, x1, d, h):
+        if not self.det:
+            return d
+        y = self.sf * d
+        if self.nonlinear:
+            # integrals of |x| and x^2 along the straight line x0 -> x1 over the step
+            a0, a1 = np.abs(x0), np.abs(x1)
+            same = x0 * x1 >= 0.0
+            with np.errstate(divide="ignore", invalid="ignore"):
+                i_abs = np.where(same, 0.5 * (a0 + a1), (x0 * x0 + x1 * x1) / (2.0 * np.maximum(a0 + a1, 1e-300)))
+            i_sq = (x0 * x0 + x0 * x1 + x1 * x1) / 3.0
+            y = y + h * (self.asym * i_abs + self.k2 * i_sq)
+        return self._shape(y) + self.bias * h
+
+    def noise_now(self):
+        """Noise of the sample at the start (the bias processes only; no white part yet)."""
+        return self.state.gm + self.state.rrw if self.noisy else 0.0
+
+    def step(self, x1, d, h, rng):
+        """Measured (sample at t + h, increment over the step) from the true ones."""
+        s = self.sample(x1)
+        inc = self.increment(self.x0, x1, d, h) if self.det else d
+        self.x0 = np.array(x1, dtype=float)
+        if not self.noisy:
+            return s, inc
+        if self.disc_h != h:
+            self.disc, self.disc_h = noise.discretize(list(self.err.noise), h), h
+        inc, sample_noise = noise.noise_step_discrete(self.state, self.disc, rng, inc)
+        return s + sample_noise, inc
+
+
+class ImuModel:
+    """One IMU instance: its own random generator (seeded) and noise states; no globals."""
+
+    def __init__(self, errors=ImuErrors(), seed=1):
+        self.errors = errors
+        self.ideal = errors.is_ideal()
+        self.rng = np.random.Generator(np.random.PCG64(int(seed)))
+        # the gyro triad draws first, then the accelerometers, every step: fixed order
+        self.gyro = _Triad(errors.gyro, self.rng)
+        self.accel = _Triad(errors.accel, self.rng)
+
+    def start(self, omega, f):
+        """Measured samples at the start time (no increment yet)."""
+        omega, f = np.asarray(omega, float), np.asarray(f, float)
+        self.gyro.x0, self.accel.x0 = omega.copy(), f.copy()
+        if self.ideal:
+            return omega, f
+        return self.gyro.sample(omega) + self.gyro.noise_now(), self.accel.sample(f) + self.accel.noise_now()
+
+    def step(self, omega1, f1, dtheta, dv, h):
+        """Measured (omega, f at t + h; dtheta, dv over [t, t + h]) from the true ones."""
+        if self.ideal:
+            return omega1, f1, dtheta, dv
+        w, dth = self.gyro.step(np.asarray(omega1, float), np.asarray(dtheta, float), h, self.rng)
+        a, dvm = self.accel.step(np.asarray(f1, float), np.asarray(dv, float), h, self.rng)
+        return w, a, dth, dvm
+
+
+def measure_block(model, omega, f, dtheta, dv, h):
+    """Run ``model.step`` over rows of arrays (n, 3) (used by the direct, FMI-free path)."""
+    if model.ideal:
         return omega, f, dtheta, dv
-    gs, gb = 1.0 + np.asarray(err.gyro_sf), np.asarray(err.gyro_bias_radps)
-    as_, ab = 1.0 + np.asarray(err.accel_sf), np.asarray(err.accel_bias_mps2)
-    return gs * omega + gb, as_ * f + ab, gs * dtheta + gb * h, as_ * dv + ab * h
+    out = [np.empty_like(np.asarray(x, float)) for x in (omega, f, dtheta, dv)]
+    for j in range(len(omega)):
+        r = model.step(omega[j], f[j], dtheta[j], dv[j], h)
+        for o, v in zip(out, r):
+            o[j] = v
+    return tuple(out)

@@ -12,6 +12,8 @@ errors are set with --ssv / --set.
 """
 import math
 
+from .imu import ERROR_PARAMETERS
+
 _COMMON_TRAJ = {
     "accel_start_s": 1000.0, "accel_mps2": 0.5, "cruise_speed_mps": 1000.0 / 3.6, "accel_ramp_s": 10.0,
     "rock_start_s": 1000.0, "rock_ramp_s": 60.0,
@@ -41,5 +43,4 @@ STOP_TIME_S = {"pole_crossing": 14000.0, "loop": 2500.0}
 STEP_S = 0.01
 
 # every sensor-error parameter of the Imu FMU set to zero
-IDEAL_SENSORS = {f"Imu.{g}_{a}{u}": 0.0 for g, u in (("gyro_bias", "_radps"), ("gyro_sf", ""),
-                                                   ("accel_bias", "_mps2"), ("accel_sf", "")) for a in "xyz"}
+IDEAL_SENSORS = {f"Imu.{name}": 0.0 for name in ERROR_PARAMETERS}

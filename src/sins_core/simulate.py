@@ -9,15 +9,15 @@ from . import errors, imu, trajectory
 from .ins import InsCore, InsSingularityError  # noqa: F401  (re-exported for callers)
 
 
-def run_direct(track, ins_params, stop_time_s, step_s=0.01, imu_errors=imu.ImuErrors(),
+def run_direct(track, ins_params, stop_time_s, step_s=0.01, imu_errors=imu.ImuErrors(), seed=1,
                record_every=100, block=500):
     """Run and return (records, events): records is a dict of arrays (truth_*, ins_*, err_*)."""
     n_steps = int(round(stop_time_s / step_s))
     core = InsCore(ins_params, 0.0)
     tr0 = trajectory.truth(track, [0.0])
-    z = np.zeros((1, 3))
-    w0, f0, _, _ = imu.measure(imu_errors, tr0["omega_ib_b"], tr0["f_b"], z, z, step_s)
-    core.set_inputs0(w0[0], f0[0], tr0["alt_m"][0])
+    sensors = imu.ImuModel(imu_errors, seed)
+    w0, f0 = sensors.start(tr0["omega_ib_b"][0], tr0["f_b"][0])
+    core.set_inputs0(w0, f0, tr0["alt_m"][0])
     rec_t, rec_truth, rec_ins = [0.0], [_truth_row(tr0, 0)], [core.outputs()]
     events = []
     k = 0
@@ -27,7 +27,7 @@ def run_direct(track, ins_params, stop_time_s, step_s=0.01, imu_errors=imu.ImuEr
         ta, tb = ks * step_s, (ks + 1) * step_s
         tr = trajectory.truth(track, tb)
         dth, dv = trajectory.increments(track, ta, tb)
-        w, f, dth, dv = imu.measure(imu_errors, tr["omega_ib_b"], tr["f_b"], dth, dv, step_s)
+        w, f, dth, dv = imu.measure_block(sensors, tr["omega_ib_b"], tr["f_b"], dth, dv, step_s)
         for j in range(kb):
             core.step(ta[j], step_s, w[j], f[j], dth[j], dv[j], tr["alt_m"][j])
             events.extend(core.pop_events())
@@ -47,6 +47,7 @@ def run_direct(track, ins_params, stop_time_s, step_s=0.01, imu_errors=imu.ImuEr
                                     out["ins_r_e"], out["ins_q_be"], out["ins_alt_m"],
                                     errors.grid_normal_e(p.lat0_rad, p.lon0_rad, p.azimuth0_rad))
     out.update({"err_" + k_: v for k_, v in err.items()})
+    out["err_psi_output_deg"] = errors.heading_output_error_deg(out["truth_psi_rad"], out["ins_psi_rad"])
     return out, events
 
 

@@ -49,7 +49,7 @@ from .modeldesc import variable_type
 from .ssd import DEFAULT_STEP_S, SSD_FILE, check_connections, read_system_structure
 
 ERROR_KEYS = ("pitch_deg", "roll_deg", "heading_deg", "north_m", "east_m", "horizontal_m",
-              "alt_m")
+              "alt_m", "psi_output_deg")
 TRUTH = "Trajectory"
 INS = "Ins"
 GRID_PARAMETERS = ("lat0_rad", "lon0_rad", "azimuth0_rad")
@@ -874,7 +874,8 @@ def bound_parameter_set(ssp_path):
         shutil.rmtree(workdir, ignore_errors=True)
 
 
-def run_simulate_ssp(ssp_path, stop_time: float, step: float, apply_bindings: bool = True):
+def run_simulate_ssp(ssp_path, stop_time: float, step: float, apply_bindings: bool = True,
+                     extra: dict | None = None):
     """Run the SSP with ``fmpy.ssp.simulation.simulate_ssp`` and return its structured array.
 
     Known differences from ``run`` (fmpy 0.3.32):
@@ -888,8 +889,15 @@ def run_simulate_ssp(ssp_path, stop_time: float, step: float, apply_bindings: bo
         labelled with the *start* time of its step, i.e. row k holds the outputs at
         ``(k+1)*h`` (up to rounding), and it may do one extra step from the rounding;
       * Get/Set through the per-call list-building wrappers, one variable at a time.
+    ``extra`` adds Real parameters (e.g. the ideal-sensor set) after the bindings.
     """
     from fmpy.ssp.simulation import simulate_ssp
 
-    ps = bound_parameter_set(ssp_path) if apply_bindings else None
+    from fmpy.ssp.ssd import Parameter as FmpyParameter
+    from fmpy.ssp.ssd import ParameterSet
+
+    ps = bound_parameter_set(ssp_path) if apply_bindings else ParameterSet(name="extra")
+    for name, value in (extra or {}).items():   # ``{"Component.param": Real}`` after the bindings
+        ps.parameters = [q for q in ps.parameters if q.name != name]
+        ps.parameters.append(FmpyParameter(name=name, type="Real", value=float(value)))
     return simulate_ssp(str(ssp_path), stop_time=stop_time, step_size=step, parameter_set=ps)

@@ -1,0 +1,101 @@
+"""Sensor model: closed forms for the deterministic terms, determinism and the paper's noise level."""
+import math
+
+import numpy as np
+import pytest
+
+from sins_core import imu, noise
+
+H = 0.01
+
+
+def _triad(**kw):
+    return imu.TriadErrors(**kw)
+
+
+def test_ideal_is_bit_identical_pass_through():
+    m = imu.ImuModel(imu.ImuErrors(), seed=3)
+    w, f = np.array([0.1, -0.2, 0.3]), np.array([0.5, 9.8, -0.1])
+    assert m.start(w, f)[0] is w
+    out = m.step(w, f, w * H, f * H, H)
+    assert out[0] is w and out[3] is not None and np.array_equal(out[2], w * H)
+
+
+@pytest.mark.parametrize("x0,x1", [(0.2, 0.4), (-0.3, -0.1), (-0.2, 0.6), (0.5, -0.5)])
+def test_deterministic_terms_closed_form_for_a_linear_rate(x0, x1):
+    """Over a step with linearly varying input the increment of x(1+sf) + asym|x| + k2 x^2 + bias
+    has closed forms (the |x| integral splits at the zero crossing)."""
+    sf, asym, k2, b = 1e-3, 2e-3, 0.05, 1e-4
+    t = _triad(bias=(b,) * 3, sf=(sf,) * 3, sf_asym=(asym,) * 3, nonlin=(k2,) * 3)
+    m = imu.ImuModel(imu.ImuErrors(gyro=t), seed=1)
+    v0, v1 = np.full(3, x0), np.full(3, x1)
+    m.start(v0, np.zeros(3))
+    d = 0.5 * (x0 + x1) * H
+    w, _, dth, _ = m.step(v1, np.zeros(3), np.full(3, d), np.zeros(3), H)
+    assert w[0] == pytest.approx(x1 * (1 + sf) + asym * abs(x1) + k2 * x1 * x1 + b, rel=1e-14)
+    if x0 * x1 >= 0:
+        i_abs = 0.5 * (abs(x0) + abs(x1)) * H
+    else:                                   # two triangles around the zero crossing
+        tz = H * abs(x0) / (abs(x0) + abs(x1))
+        i_abs = 0.5 * abs(x0) * tz + 0.5 * abs(x1) * (H - tz)
+    i_sq = H * (x0 * x0 + x0 * x1 + x1 * x1) / 3
+    assert dth[0] == pytest.approx(d * (1 + sf) + asym * i_abs + k2 * i_sq + b * H, rel=1e-13)
+
+
+def test_misalignment_matrix():
+    mis = (1e-3, -2e-3, 3e-3, 4e-3, -5e-3, 6e-3)
+    t = _triad(mis=mis)
+    m = imu.ImuModel(imu.ImuErrors(accel=t), seed=1)
+    f = np.array([1.0, 9.8, -2.0])
+    m.start(np.zeros(3), f)
+    _, fm, _, dvm = m.step(np.zeros(3), f, np.zeros(3), f * H, H)
+    mm = np.eye(3) + np.array([[0, 1e-3, -2e-3], [3e-3, 0, 4e-3], [-5e-3, 6e-3, 0]])
+    np.testing.assert_allclose(fm, mm @ f, rtol=1e-15)
+    np.testing.assert_allclose(dvm, mm @ f * H, rtol=1e-15)
+
+
+def _default_errors():
+    def triad(table):
+        d = {k: tuple(row[4] for _ in imu.AXES) for k, row in zip(imu.PARAMETER_KEYS, table)}
+        coefs = tuple(noise.AllanCoefficients(**{k: d[k][0] for k in imu.NOISE_KEYS}) for _ in imu.AXES)
+        return imu.TriadErrors(bias=d["bias"], sf=d["sf"], sf_asym=d["sf_asym"], nonlin=d["nonlin"], noise=coefs)
+    return imu.ImuErrors(triad(imu.GYRO_PARAMETERS), triad(imu.ACCEL_PARAMETERS))
+
+
+def _stationary(seed, n=20000):
+    m = imu.ImuModel(_default_errors(), seed)
+    w, f = np.zeros(3), np.array([0.0, 9.8, 0.0])
+    m.start(w, f)
+    ws, fs = np.empty((n, 3)), np.empty((n, 3))
+    for k in range(n):
+        ws[k], fs[k], _, _ = m.step(w, f, w * H, f * H, H)
+    return ws, fs
+
+
+def test_same_seed_bit_identical_other_seed_differs_and_instances_are_independent():
+    a, _ = _stationary(5, 500)
+    b, _ = _stationary(5, 500)
+    c, _ = _stationary(6, 500)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+    # interleaving two instances does not change either's numbers (no shared state)
+    m1, m2 = imu.ImuModel(_default_errors(), 5), imu.ImuModel(_default_errors(), 6)
+    for m in (m1, m2):
+        m.start(np.zeros(3), np.array([0.0, 9.8, 0.0]))
+    f = np.array([0.0, 9.8, 0.0])
+    r1 = []
+    for _ in range(500):
+        r1.append(m1.step(np.zeros(3), f, np.zeros(3), f * H, H)[0])
+        m2.step(np.zeros(3), f, np.zeros(3), f * H, H)
+    assert np.array_equal(np.array(r1), a)
+
+
+def test_default_noise_is_inside_the_papers_range():
+    """Per-sample standard deviation at 100 Hz: gyro 2.3e-5..6.6e-5 deg/s, accel 2.3e-4..6.1e-4 m/s^2."""
+    ws, fs = _stationary(11)
+    g_std = np.degrees(np.std(ws - ws.mean(axis=0), axis=0))
+    a_std = np.std(fs - fs.mean(axis=0), axis=0)
+    assert np.all((2.3e-5 < g_std) & (g_std < 6.6e-5)), g_std
+    assert np.all((2.3e-4 < a_std) & (a_std < 6.1e-4)), a_std
+    # the mean carries the biases (paper: 0.005 deg/h drift, 4e-4 m/s^2)
+    assert np.degrees(ws.mean(axis=0)[0]) * 3600 == pytest.approx(0.005, abs=0.004)
