@@ -170,3 +170,18 @@ def test_non_finite_input_mid_run_is_an_error_status_not_nan(real_fmus):
         assert fmu.getReal([vr["lat_rad"]])[0] == lat_ok
         fmu.terminate()
         fmu.freeInstance()
+
+
+def test_noisy_cosimulation_equals_the_direct_path(real_ssp, tmp_path):
+    """With the paper's sensor errors and noise (same seed, same initial errors) the FMU run and
+    the direct computation give the same errors: the Monte Carlo may use either."""
+    from sins_fmu import montecarlo as M
+
+    args = lambda out: (real_ssp / "ssp" / "loop.ssp", 7, out, 30.0, (), ("Ins.align_end_s=10.0",),
+                        M.DEFAULT_PSI_STD_RAD, M.DEFAULT_TILT_STD_RAD, 1.0)
+    _, fmu = M._one(args(tmp_path / "fmu"))
+    _, direct = M._one_direct(args(tmp_path / "direct"))
+    assert fmu["status"] == direct["status"] == "ok"
+    assert abs(fmu["final"]["heading_deg"]) > 1e-3          # really perturbed and noisy
+    for k in ("pitch_deg", "roll_deg", "heading_deg", "north_m", "east_m", "alt_m", "psi_output_deg"):
+        assert fmu["final"][k] == pytest.approx(direct["final"][k], rel=1e-9, abs=1e-12), k

@@ -55,11 +55,7 @@ def test_misalignment_matrix():
 
 
 def _default_errors():
-    def triad(table):
-        d = {k: tuple(row[4] for _ in imu.AXES) for k, row in zip(imu.PARAMETER_KEYS, table)}
-        coefs = tuple(noise.AllanCoefficients(**{k: d[k][0] for k in imu.NOISE_KEYS}) for _ in imu.AXES)
-        return imu.TriadErrors(bias=d["bias"], sf=d["sf"], sf_asym=d["sf_asym"], nonlin=d["nonlin"], noise=coefs)
-    return imu.ImuErrors(triad(imu.GYRO_PARAMETERS), triad(imu.ACCEL_PARAMETERS))
+    return imu.errors_from_parameters(imu.DEFAULTS.__getitem__)
 
 
 def _stationary(seed, n=20000):
@@ -99,3 +95,26 @@ def test_default_noise_is_inside_the_papers_range():
     assert np.all((2.3e-4 < a_std) & (a_std < 6.1e-4)), a_std
     # the mean carries the biases (paper: 0.005 deg/h drift, 4e-4 m/s^2)
     assert np.degrees(ws.mean(axis=0)[0]) * 3600 == pytest.approx(0.005, abs=0.004)
+
+
+def test_parameter_names_map_to_their_error_terms():
+    values = dict(imu.DEFAULTS)
+    values.update({"gyro_sf_y": 7e-3, "accel_mis_zx_rad": -3e-4, "gyro_arw_z_radpsqrts": 5e-7,
+                   "accel_bi_tc_x_s": 42.0})
+    e = imu.errors_from_parameters(values.__getitem__)
+    assert e.gyro.sf[1] == 7e-3 and e.gyro.sf[0] == imu.DEFAULTS["gyro_sf_x"]
+    assert e.accel.mis_matrix()[2, 0] == -3e-4
+    assert e.gyro.noise[2].N == 5e-7 and e.accel.noise[0].t_c == 42.0
+    assert set(imu.ERROR_PARAMETERS) | {n for n in imu.DEFAULTS if "_tc_" in n} == set(imu.DEFAULTS)
+
+
+def test_one_triads_noise_does_not_change_the_others_realization():
+    base = imu.errors_from_parameters(imu.DEFAULTS.__getitem__)
+    quiet_accel = imu.ImuErrors(base.gyro, imu.TriadErrors())
+    runs = []
+    for e in (base, quiet_accel):
+        m = imu.ImuModel(e, 9)
+        f = np.array([0.0, 9.8, 0.0])
+        m.start(np.zeros(3), f)
+        runs.append(np.array([m.step(np.zeros(3), f, np.zeros(3), f * H, H)[0] for _ in range(200)]))
+    assert np.array_equal(runs[0], runs[1])

@@ -63,26 +63,47 @@ def test_gauss_markov_allan_variance_against_numerical_integral():
 
 
 def test_power_law_terms():
-    c = AllanCoefficients(N=2e-5, K=3e-7, q=4e-6)
+    c = AllanCoefficients(N=2e-5, K=3e-7, q=4e-6, Q=7e-7)
     tau = np.array([0.01, 1.0, 100.0])
     t = allan_variance_terms(c, tau)
     np.testing.assert_allclose(t["N"], c.N ** 2 / tau, rtol=1e-15)
     np.testing.assert_allclose(t["K"], c.K ** 2 * tau / 3, rtol=1e-15)
-    # IEEE 952 3 Q^2 / tau^2 with Q = q / sqrt(12) for a count q
+    # IEEE 952 3 Q^2 / tau^2; a count q under dither acts as Q = q / sqrt(12)
+    np.testing.assert_allclose(t["Q"], 3 * c.Q ** 2 / tau ** 2, rtol=1e-15)
     np.testing.assert_allclose(t["q"], 3 * (c.q / math.sqrt(12)) ** 2 / tau ** 2, rtol=1e-14)
     assert np.all(t["B"] == 0.0)
+    assert set(t) == {"N", "B", "K", "Q", "q"}
+    np.testing.assert_allclose(allan_variance_model(c, tau), sum(t.values()), rtol=1e-15)
 
 
 # ---------------------------------------------------------------- synthesized vs the model
 @pytest.mark.parametrize("coef", [AllanCoefficients(N=1e-4),
                                   AllanCoefficients(B=1e-5, t_c=0.5),
-                                  AllanCoefficients(K=1e-6)], ids=["N", "B", "K"])
+                                  AllanCoefficients(K=1e-6),
+                                  AllanCoefficients(Q=3e-6)], ids=["N", "B", "K", "Q"])
 def test_each_term_alone_matches_model(coef):
+    """Mean over 8 axes; tolerance 3 sigma of the (conservative) non-overlapping estimate."""
     H, n, axes = 0.01, 40000, 8
     x = synthesize([coef] * axes, np.random.default_rng(11), H, n)
     m = _m_grid(n, 100)
     ratio = np.sqrt(_avar(x, H, m) / allan_variance_model(coef, m * H))
-    np.testing.assert_allclose(ratio, 1.0, atol=0.04)
+    sigma = 1.0 / np.sqrt(2 * (n // m - 1) * axes)
+    assert np.all(np.abs(ratio - 1.0) < 3 * sigma + 0.01), (ratio, sigma)
+
+
+def test_white_angle_noise_is_exact_at_every_step():
+    """Q alone: the increments are Q (w_{k+1} - w_k), so the delivered angle is the true one
+    plus Q w_k (bounded, std Q: no drift), and the Allan variance is 3 Q^2 / tau^2 already at
+    one sample and at the same level for H = 0.001 s and 0.1 s."""
+    Q, axes = 2e-6, 400
+    for H in (0.001, 0.1):
+        x = synthesize([AllanCoefficients(Q=Q)] * axes, np.random.default_rng(4), H, 64)
+        angle = np.cumsum(x, axis=0)
+        assert np.std(angle[-1]) == pytest.approx(Q * math.sqrt(2), rel=0.1)
+        for m in (1, 2, 8):   # E[(sum of block 2 - sum of block 1)^2] / (2 tau^2), all blocks
+            blocks = x[: 64 // m * m].reshape(-1, m, axes).sum(axis=1)
+            avar = np.mean(np.diff(blocks, axis=0) ** 2) / (2 * (m * H) ** 2)
+            assert avar == pytest.approx(3 * Q ** 2 / (m * H) ** 2, rel=0.05)
 
 
 def test_quantization_term_alone_matches_model():
@@ -99,7 +120,7 @@ def test_quantization_term_alone_matches_model():
 
 def test_step_size_independence():
     """Same coefficients at H = 0.005 s and 0.01 s: equal Allan deviations at common taus."""
-    coef = AllanCoefficients(N=5e-5, B=2e-5, t_c=0.3, K=2e-6, q=5e-7)
+    coef = AllanCoefficients(N=5e-5, B=2e-5, t_c=0.3, K=2e-6, q=5e-7, Q=3e-7)
     T, axes = 300.0, 6
     taus = np.array([0.01, 0.03, 0.1, 0.3, 1.0, 3.0])
     curves = []
@@ -135,7 +156,7 @@ def test_exact_integral_variance_at_a_coarse_step():
 
 # ---------------------------------------------------------------------- behaviour and API
 def test_same_seed_is_bit_identical_and_synthesize_is_noise_step():
-    coefs = [AllanCoefficients(N=1e-5, B=1e-6, t_c=10, K=1e-8, q=1e-7)] * 3
+    coefs = [AllanCoefficients(N=1e-5, B=1e-6, t_c=10, K=1e-8, q=1e-7, Q=3e-8)] * 3
     a = synthesize(coefs, np.random.default_rng(42), 0.01, 500)
     b = synthesize(coefs, np.random.default_rng(42), 0.01, 500)
     assert np.array_equal(a, b)
@@ -147,20 +168,38 @@ def test_same_seed_is_bit_identical_and_synthesize_is_noise_step():
 
 
 def test_rate_sample_consistent_with_increment():
-    coefs = [AllanCoefficients(N=1e-4, B=1e-5, t_c=2.0, K=1e-6)] * 2
+    coefs = [AllanCoefficients(N=1e-4, B=1e-5, t_c=2.0, K=1e-6, Q=2e-6)] * 2
     H = 0.01
     rng = np.random.default_rng(3)
     state = new_state(2, coefs, rng)
     disc = discretize(coefs, H)
-    b0, x0 = state.gm.copy(), state.rrw.copy()
+    b0, x0, w0 = state.gm.copy(), state.rrw.copy(), state.w.copy()
     z = np.random.default_rng(3)
-    new_state(2, coefs, z)                     # the same stream position as rng
-    normals = z.standard_normal((5, 2))
+    start = z.standard_normal((2, 2))          # new_state: GM start, first white angle
+    assert np.array_equal(w0, start[1])
+    normals = z.standard_normal((6, 2))
     meas, rate = noise_step_discrete(state, disc, rng, np.zeros(2))
-    white = disc.white * normals[0]
+    white = disc.white * normals[0] + disc.Q * (normals[5] - w0)
     assert np.allclose(rate, state.gm + state.rrw + white / H, rtol=0, atol=1e-18)
     assert np.allclose(state.gm, disc.gm_phi * b0 + disc.gm_l11 * normals[1], atol=1e-18)
     assert np.allclose(state.rrw, x0 + disc.rrw_l11 * normals[3], atol=1e-18)
+    assert np.array_equal(state.w, normals[5])
+
+
+def test_switching_a_term_leaves_the_others_unchanged():
+    """Same seed with and without Q (and with and without B): the difference of the outputs is
+    exactly the switched term's contribution."""
+    H, n = 0.01, 300
+    base = AllanCoefficients(N=1e-4, K=1e-6)
+    with_q = AllanCoefficients(N=1e-4, K=1e-6, Q=5e-6)
+    with_b = AllanCoefficients(N=1e-4, K=1e-6, B=2e-5, t_c=1.0)
+    x0 = synthesize([base] * 2, np.random.default_rng(8), H, n)
+    xq = synthesize([with_q] * 2, np.random.default_rng(8), H, n)
+    xb = synthesize([with_b] * 2, np.random.default_rng(8), H, n)
+    aq = synthesize([AllanCoefficients(Q=5e-6)] * 2, np.random.default_rng(8), H, n)
+    ab = synthesize([AllanCoefficients(B=2e-5, t_c=1.0)] * 2, np.random.default_rng(8), H, n)
+    np.testing.assert_allclose(xq - x0, aq, rtol=0, atol=1e-18)
+    np.testing.assert_allclose(xb - x0, ab, rtol=0, atol=1e-18)
 
 
 def test_zero_noise_passes_true_increments_bit_for_bit():
@@ -192,7 +231,7 @@ def test_quantization_remainder_bounded_and_no_drift():
     assert worst <= q / 2 * (1 + 1e-6)
 
 
-@pytest.mark.parametrize("field", ["N", "B", "t_c", "K", "q"])
+@pytest.mark.parametrize("field", ["N", "B", "t_c", "K", "q", "Q"])
 @pytest.mark.parametrize("value", [-1e-6, float("nan"), float("inf")])
 def test_bad_coefficients_raise(field, value):
     with pytest.raises(ValueError, match=rf"noise coefficient {field} = {value!r}"):

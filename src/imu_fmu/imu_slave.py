@@ -14,14 +14,13 @@ from imu_bundle_id import BUNDLE_HASH
 
 check_bundle(BUNDLE_HASH)
 
-from sins_core import imu, noise  # noqa: E402
+from sins_core import imu  # noqa: E402
 
 _XYZ = imu.AXES
 _SIG = ([("omega_ib_b_{}_radps", "rad/s", "deg/s", "angular rate vs inertial space, body {}")]
         + [("f_b_{}_mps2", "m/s2", None, "specific force, body {}")]
         + [("dtheta_{}_rad", "rad", None, "angle increment (integral of the rate) over the last step, body {}")]
         + [("dv_{}_mps", "m/s", None, "velocity increment (integral of f) over the last step, body {}")])
-_GYRO, _ACC, _KEYS, _NOISE_KEYS = imu.GYRO_PARAMETERS, imu.ACCEL_PARAMETERS, imu.PARAMETER_KEYS, imu.NOISE_KEYS
 _PARAMS = imu.PARAMETERS
 
 
@@ -42,19 +41,8 @@ class Imu(SpecSlave):
                description="measured " + d.format(a)) for n, u, du, d in _SIG for a in _XYZ]
     )
 
-    def _triad(self, table, prefix):
-        """TriadErrors from this instance's parameters of one table (_GYRO or _ACC)."""
-        names = dict(zip(_KEYS, (row[0] for row in table)))
-        per_axis = lambda key: tuple(self.value(names[key].format(a)) for a in _XYZ)
-        coefs = tuple(noise.AllanCoefficients(**{k: self.value(names[k].format(a)) for k in _NOISE_KEYS})
-                      for a in _XYZ)
-        return imu.TriadErrors(bias=per_axis("bias"), sf=per_axis("sf"), sf_asym=per_axis("sf_asym"),
-                               nonlin=per_axis("nonlin"),
-                               mis=tuple(self.value(f"{prefix}_mis_{ij}_rad") for ij in imu.MIS_PAIRS), noise=coefs)
-
     def on_initialize(self):
-        errors = imu.ImuErrors(self._triad(_GYRO, "gyro"), self._triad(_ACC, "accel"))
-        self.model = imu.ImuModel(errors, self.value("seed"))
+        self.model = imu.ImuModel(imu.errors_from_parameters(self.value), self.value("seed"))
         self._in = self.span("in_omega_ib_b_x_radps", "in_dv_z_mps")
         self._out = self.span("omega_ib_b_x_radps", "dv_z_mps")
         x = self.r[self._in]

@@ -34,7 +34,8 @@ _DEG_H = math.pi / 180 / 3600
 # Parameters of the Imu FMU, one table per triad: (name pattern, "{}" for the axis; unit; display
 # unit; description; default; min). Defaults are the paper's values (DIGEST.md); the white noise
 # sits inside its per-sample standard-deviation range at 100 Hz (gyro 4.5e-5 deg/s, accelerometer
-# 4e-4 m/s^2). The rows follow PARAMETER_KEYS.
+# 4e-4 m/s^2). The paper gives no bias instability: 0.002 deg/h and 5e-6 m/s^2 with t_c = 300 s
+# are ours (navigation grade). The rows follow PARAMETER_KEYS.
 PARAMETER_KEYS = ("bias", "sf", "sf_asym", "nonlin", "N", "B", "t_c", "K", "Q", "q")
 NOISE_KEYS = ("N", "B", "t_c", "K", "Q", "q")
 GYRO_PARAMETERS = (
@@ -45,7 +46,7 @@ GYRO_PARAMETERS = (
     ("gyro_arw_{}_radpsqrts", "rad/sqrt(s)", "deg/sqrt(h)", "gyro angle random walk N {} (white rate noise)", 7.854e-8, 0.0),
     ("gyro_bi_{}_radps", "rad/s", "deg/h", "gyro bias instability B {} (Gauss-Markov, flicker-floor equivalent)",
      0.002 * _DEG_H, 0.0),
-    ("gyro_bi_tc_{}_s", "s", None, "correlation time t_c of the gyro bias instability {}", 100.0, 1e-6),
+    ("gyro_bi_tc_{}_s", "s", None, "correlation time t_c of the gyro bias instability {}", 300.0, 1e-6),
     ("gyro_rrw_{}_radpspsqrts", "rad/s/sqrt(s)", None, "gyro rate random walk K {}", 0.0, 0.0),
     ("gyro_qn_{}_rad", "rad", None, "gyro angle white noise Q {} (IEEE 952 quantization noise)", 0.0, 0.0),
     ("gyro_quant_{}_rad", "rad", None, "gyro increment LSB {} (0: none; the remainder is carried)", 0.0, 0.0),
@@ -56,8 +57,8 @@ ACCEL_PARAMETERS = (
     ("accel_sf_asym_{}", "1", "ppm", "accelerometer scale-factor asymmetry {}", 0.0, None),
     ("accel_nonlin_{}_s2pm", "s2/m", None, "accelerometer quadratic nonlinearity {}: + k2 * f^2", 0.0, None),
     ("accel_vrw_{}_mpspsqrts", "m/s/sqrt(s)", None, "accelerometer velocity random walk N {}", 4.0e-5, 0.0),
-    ("accel_bi_{}_mps2", "m/s2", "mg", "accelerometer bias instability B {}", 2.0e-5, 0.0),
-    ("accel_bi_tc_{}_s", "s", None, "correlation time t_c of the accelerometer bias instability {}", 100.0, 1e-6),
+    ("accel_bi_{}_mps2", "m/s2", "mg", "accelerometer bias instability B {}", 5.0e-6, 0.0),
+    ("accel_bi_tc_{}_s", "s", None, "correlation time t_c of the accelerometer bias instability {}", 300.0, 1e-6),
     ("accel_rrw_{}_mps2psqrts", "m/s2/sqrt(s)", None, "accelerometer rate random walk K {}", 0.0, 0.0),
     ("accel_qn_{}_mps", "m/s", None, "accelerometer velocity white noise Q {}", 0.0, 0.0),
     ("accel_quant_{}_mps", "m/s", None, "accelerometer increment LSB {} (0: none)", 0.0, 0.0),
@@ -73,6 +74,7 @@ def triad_parameters(table, prefix):
 
 
 PARAMETERS = triad_parameters(GYRO_PARAMETERS, "gyro") + triad_parameters(ACCEL_PARAMETERS, "accel")
+DEFAULTS = {row[0]: row[4] for row in PARAMETERS}
 # every sensor-error parameter (the correlation times are not errors)
 ERROR_PARAMETERS = tuple(row[0] for row in PARAMETERS if "_tc_" not in row[0])
 
@@ -186,10 +188,13 @@ class ImuModel:
     def __init__(self, errors=ImuErrors(), seed=1):
         self.errors = errors
         self.ideal = errors.is_ideal()
-        self.rng = np.random.Generator(np.random.PCG64(int(seed)))
-        # the gyro triad draws first, then the accelerometers, every step: fixed order
-        self.gyro = _Triad(errors.gyro, self.rng)
-        self.accel = _Triad(errors.accel, self.rng)
+        # one generator per triad, spawned from the seed: switching one triad's noise on or off
+        # leaves the other's realization unchanged (and noise_step draws a fixed count per step)
+        g_seq, a_seq = np.random.SeedSequence(int(seed)).spawn(2)
+        self.rng_gyro = np.random.Generator(np.random.PCG64(g_seq))
+        self.rng_accel = np.random.Generator(np.random.PCG64(a_seq))
+        self.gyro = _Triad(errors.gyro, self.rng_gyro)
+        self.accel = _Triad(errors.accel, self.rng_accel)
 
     def start(self, omega, f):
         """Measured samples at the start time (no increment yet)."""
@@ -203,8 +208,8 @@ class ImuModel:
         """Measured (omega, f at t + h; dtheta, dv over [t, t + h]) from the true ones."""
         if self.ideal:
             return omega1, f1, dtheta, dv
-        w, dth = self.gyro.step(np.asarray(omega1, float), np.asarray(dtheta, float), h, self.rng)
-        a, dvm = self.accel.step(np.asarray(f1, float), np.asarray(dv, float), h, self.rng)
+        w, dth = self.gyro.step(np.asarray(omega1, float), np.asarray(dtheta, float), h, self.rng_gyro)
+        a, dvm = self.accel.step(np.asarray(f1, float), np.asarray(dv, float), h, self.rng_accel)
         return w, a, dth, dvm
 
 
@@ -218,3 +223,16 @@ def measure_block(model, omega, f, dtheta, dv, h):
         for o, v in zip(out, r):
             o[j] = v
     return tuple(out)
+
+
+def errors_from_parameters(value):
+    """ImuErrors from parameter values: ``value(name)`` for every name in PARAMETERS."""
+    def triad(table, prefix):
+        names = dict(zip(PARAMETER_KEYS, (row[0] for row in table)))
+        per_axis = lambda key: tuple(float(value(names[key].format(a))) for a in AXES)
+        coefs = tuple(noise.AllanCoefficients(**{k: float(value(names[k].format(a))) for k in NOISE_KEYS})
+                      for a in AXES)
+        return TriadErrors(bias=per_axis("bias"), sf=per_axis("sf"), sf_asym=per_axis("sf_asym"),
+                           nonlin=per_axis("nonlin"),
+                           mis=tuple(float(value(f"{prefix}_mis_{ij}_rad")) for ij in MIS_PAIRS), noise=coefs)
+    return ImuErrors(triad(GYRO_PARAMETERS, "gyro"), triad(ACCEL_PARAMETERS, "accel"))

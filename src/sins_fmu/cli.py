@@ -60,9 +60,34 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
 
+    m = sub.add_parser("montecarlo", help="Monte Carlo over IMU seeds and initial alignment errors")
+    m.add_argument("ssp", type=Path, help="SSP archive, e.g. ssp/pole_crossing.ssp")
+    m.add_argument("--seeds", type=int, default=20, metavar="N", help="seeds 1..N (default 20)")
+    m.add_argument("--jobs", type=int, default=1, metavar="J", help="worker processes (default 1)")
+    m.add_argument("--runner", choices=("fmu", "direct"), default="fmu",
+                   help="co-simulate the SSP (fmu) or run the same computation without FMI (direct)")
+    m.add_argument("--set", action="extend", nargs="+", default=[], metavar="C.p=v", dest="sets")
+    m.add_argument("--stop-time", type=float, default=None, metavar="T")
+    m.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output folder (default: results/mc_<scenario>)")
+    m.add_argument("--no-progress", action="store_true")
+
     from .allan_cli import add_parser as add_allan_parser
+    from .budget_cli import add_parser as add_budget_parser
     add_allan_parser(sub)
+    add_budget_parser(sub)
     return p
+
+
+def _montecarlo(args) -> int:
+    from .montecarlo import monte_carlo
+
+    out = args.out or Path("results") / f"mc_{args.ssp.stem}"
+    s = monte_carlo(args.ssp, range(1, args.seeds + 1), out, stop_time=args.stop_time, sets=args.sets,
+                    jobs=args.jobs, runner=args.runner, progress=not args.no_progress)
+    print(f"{s['scenario']}: {s['ok']} of {s['runs']} runs ok -> {out}")
+    print((out / "mc_table.md").read_text(), end="")
+    return EXIT_OK if s["ok"] == s["runs"] else EXIT_SIMULATION
 
 
 def _build(args) -> int:
@@ -105,6 +130,11 @@ def main(argv=None) -> int:
     try:
         if args.command == "build":
             return _build(args)
+        if args.command == "montecarlo":
+            return _montecarlo(args)
+        if args.command == "budget":
+            from .budget_cli import main_budget
+            return main_budget(args)
         if args.command == "allan":
             from .allan_cli import main_allan
             return main_allan(args)

@@ -43,6 +43,62 @@ def run_sets(ssp_path, seed: int, psi_std: float, tilt_std: float) -> list[str]:
             f"Ins.theta0_rad={base['Ins.theta0_rad'] + d[1]!r}", f"Ins.gamma0_rad={base['Ins.gamma0_rad'] + d[2]!r}"]
 
 
+def _direct_parameters(scenario: str, sets: dict) -> tuple:
+    """(TrajectoryParams, InsParams, ImuErrors) of a scenario with ``{"Component.param": value}``
+    overrides: the same values the SSP gives the FMUs (scenario set, Imu defaults, overrides)."""
+    from sins_core import imu, ins, scenarios, trajectory
+
+    values = {f"Imu.{k}": v for k, v in imu.DEFAULTS.items()}
+    values.update(scenarios.SCENARIOS[scenario])
+    values.update(sets)
+    comp = lambda c: {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith(c + ".")}
+    imu_values = comp("Imu")
+    return (trajectory.TrajectoryParams(**comp("Trajectory")), ins.InsParams(**comp("Ins")),
+            imu.errors_from_parameters(imu_values.__getitem__), int(imu_values.get("seed", 1)))
+
+
+def _one_direct(args):
+    """One run through sins_core.simulate.run_direct: the FMUs' computation without FMI."""
+    ssp_path, seed, out, stop_time, ssv, sets, psi_std, tilt_std, interval = args
+    from sins_core import scenarios, simulate, trajectory
+
+    out = Path(out)
+    summary_path = out / "summary.json"
+    if summary_path.is_file():
+        s = json.loads(summary_path.read_text())
+        if s.get("status") == "ok":
+            return seed, s
+    scenario = Path(ssp_path).stem
+    base = scenarios.SCENARIOS[scenario]
+    d = initial_errors(seed, psi_std, tilt_std)
+    over = dict(_parse_sets(sets))
+    over.update({"Imu.seed": int(seed), "Ins.psi0_rad": base["Ins.psi0_rad"] + d[0],
+                 "Ins.theta0_rad": base["Ins.theta0_rad"] + d[1], "Ins.gamma0_rad": base["Ins.gamma0_rad"] + d[2]})
+    tp, ip, errs, imu_seed = _direct_parameters(scenario, over)
+    stop = float(stop_time or scenarios.STOP_TIME_S[scenario])
+    step = scenarios.STEP_S
+    rec, events = simulate.run_direct(trajectory.Track(tp), ip, stop, step_s=step, imu_errors=errs, seed=imu_seed,
+                                      record_every=max(1, int(round(interval / step))))
+    final = {k: float(rec["err_" + k][-1]) for k in ERROR_KEYS}
+    s = {"scenario": scenario, "status": "ok", "runner": "direct", "stop_time_s": stop, "step_s": step,
+         "steps": int(round(stop / step)), "final": final,
+         "max_abs": {k: float(np.max(np.abs(rec["err_" + k]))) for k in ERROR_KEYS},
+         "events": [{"t_s": t, "what": w} for t, w in events], "parameters": {k: v for k, v in over.items()}}
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out / "errors.npz", time=rec["t"], **{"err_" + k: rec["err_" + k] for k in ERROR_KEYS})
+    write_json(summary_path, s)
+    return seed, s
+
+
+def _parse_sets(sets):
+    for text in sets:
+        name, _, value = text.partition("=")
+        try:
+            yield name, float(value)
+        except ValueError:
+            yield name, value
+
+
 def _one(args):
     ssp_path, seed, out, stop_time, ssv, sets, psi_std, tilt_std, interval = args
     summary_path = Path(out) / "summary.json"
@@ -61,8 +117,18 @@ def _one(args):
 
 def monte_carlo(ssp_path, seeds, out_dir, stop_time=None, ssv=(), sets=(), jobs: int = 1,
                 psi_std: float = DEFAULT_PSI_STD_RAD, tilt_std: float = DEFAULT_TILT_STD_RAD,
-                output_interval_s: float = 10.0, progress: bool = True) -> dict:
-    """Run every seed; return (and write) the aggregate statistics."""
+                output_interval_s: float = 10.0, progress: bool = True, runner: str = "fmu") -> dict:
+    """Run every seed; return (and write) the aggregate statistics.
+
+    ``runner="fmu"`` co-simulates the SSP; ``"direct"`` runs the same computation without FMI
+    (sins_core.simulate, equal to the co-simulation to rounding, tested) about twice as fast;
+    it takes the scenario from the archive's name and ``sets`` as overrides (no ``ssv``).
+    """
+    if runner not in ("fmu", "direct"):
+        raise ValueError(f"runner = {runner!r} must be 'fmu' or 'direct'")
+    if runner == "direct" and ssv:
+        raise ValueError("the direct runner takes --set overrides only, not --ssv files")
+    work = _one if runner == "fmu" else _one_direct
     out_dir = Path(out_dir)
     tasks = [(Path(ssp_path), int(k), out_dir / "runs" / f"seed_{int(k)}", stop_time, tuple(ssv), tuple(sets),
               psi_std, tilt_std, output_interval_s) for k in seeds]
@@ -71,12 +137,12 @@ def monte_carlo(ssp_path, seeds, out_dir, stop_time=None, ssv=(), sets=(), jobs:
     try:
         if jobs <= 1:
             for t in tasks:
-                seed, s = _one(t)
+                seed, s = work(t)
                 results[seed] = s
                 bar.update(1)
         else:
             with ProcessPoolExecutor(max_workers=jobs) as ex:
-                for seed, s in ex.map(_one, tasks):
+                for seed, s in ex.map(work, tasks):
                     results[seed] = s
                     bar.update(1)
     finally:
@@ -111,9 +177,12 @@ def aggregate(results: dict, out_dir: Path, scenario: str, psi_std: float, tilt_
 def _plot_envelopes(out_dir: Path, seeds) -> None:
     curves = []
     for k in seeds:
-        path = out_dir / "runs" / f"seed_{k}" / "result.csv"
-        if path.is_file():
-            curves.append(load_result(path))
+        run = out_dir / "runs" / f"seed_{k}"
+        if (run / "result.csv").is_file():
+            r = load_result(run / "result.csv")
+            curves.append({"time": r["time"], **{n: r[n] for n in r.dtype.names if n.startswith("err_")}})
+        elif (run / "errors.npz").is_file():
+            curves.append(dict(np.load(run / "errors.npz")))
     if not curves:
         return
     n = min(len(c) for c in curves)
