@@ -141,9 +141,10 @@ def test_alignment_converges_from_large_errors():
 def test_schuler_oscillation_matches_error_theory():
     """Initial pitch error eps0 at the equator, heading north (linear INS error theory):
 
-    - north error -R eps0 (1 - cos(w_s t)) with w_s^2 = g_eff / R (Schuler, 84.4 min; g_eff is the
-      plumb-line gravity g0 - U^2 R of the rotating sphere). The slow coupling through the Earth
-      rate (below) bends it by well under 2 % of the peak over the first 3000 s;
+    - north error -R eps0 (1 - cos(w_s t)) with w_s^2 = mu / r^3 (Schuler, 84.4 min; at the
+      equator the centrifugal term cancels out of the north channel, tests/test_error_theory.py).
+      The slow coupling through the Earth rate (below) bends it by well under 2 % of the peak
+      over the first 3000 s;
     - the tilted vertical sees the horizontal Earth rate: heading error grows as U eps0 t.
     """
     tp = T.TrajectoryParams(lat0_rad=0.0, lon0_rad=0.0, accel_start_s=1e6, rock_start_s=1e6)
@@ -151,13 +152,12 @@ def test_schuler_oscillation_matches_error_theory():
     ip = I.InsParams(**{**_ins_for(tp, align_end_s=0.0).__dict__, "theta0_rad": eps0, "max_step_s": 0.1})
     out, _ = _run(tp, ip, 3000.0, step=0.1, record_every=50)
     R, U = tp.earth_radius_m + tp.alt0_m, tp.earth_rate_radps
-    g_eff = tp.g0_mps2 * (tp.earth_radius_m / R) ** 2 - U * U * R
-    ws = math.sqrt(g_eff / R)
+    ws = math.sqrt(tp.g0_mps2 * tp.earth_radius_m ** 2 / R ** 3)
     t = out["t"]
     theory = -R * eps0 * (1.0 - np.cos(ws * t))
     north = out["err_north_m"]
     peak = 2 * R * eps0
-    assert 2 * math.pi / ws / 60 == pytest.approx(84.4, abs=0.2)   # 84.55 min with the centrifugal term
+    assert 2 * math.pi / ws / 60 == pytest.approx(84.4, abs=0.05)
     assert np.max(np.abs(north - theory)) < 0.02 * peak
     assert t[np.argmin(north)] == pytest.approx(math.pi / ws, rel=0.01)   # extreme at half a period
     k = np.argmin(np.abs(t - 1000.0))
