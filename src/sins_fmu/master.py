@@ -534,38 +534,31 @@ def _step_loop(plan, t0: float, h: float, k0: int, k1: int, ev, detector, log=No
 
     name = None
     k = k0
+    if detector is not None:
+        ev_get, ev_c, ev_vrs, ev_n, ev_buf = ev
+        last = detector.last
+        count = fmulog.COUNT
+        seen = count[0]
     try:
-        if detector is None:
-            for k in range(k0, k1):
-                t = t0 + k * h
-                for name, do_step, c, transfers in plan:
-                    do_step(c, t, h, 1)
-                    for get, c1, vrs, n, buf, sets in transfers:
-                        get(c1, vrs, n, buf)
-                        for set_, c2, vrs2, m, view in sets:
-                            set_(c2, vrs2, m, view)
-        else:
-            ev_get, ev_c, ev_vrs, ev_n, ev_buf = ev
-            last = detector.last
-            count = fmulog.COUNT
-            seen = count[0]
-            for k in range(k0, k1):
-                t = t0 + k * h
-                for name, do_step, c, transfers in plan:
-                    do_step(c, t, h, 1)
-                    for get, c1, vrs, n, buf, sets in transfers:
-                        get(c1, vrs, n, buf)
-                        for set_, c2, vrs2, m, view in sets:
-                            set_(c2, vrs2, m, view)
-                name = INS
-                ev_get(ev_c, ev_vrs, ev_n, ev_buf)
-                cur = ev_buf[:]
-                if cur != last or count[0] != seen:
-                    msgs = [r[3] for r in fmulog.since(log, seen) if r[0] == INS and r[1] == 0] \
-                        if log is not None else []
-                    detector.update(t0 + (k + 1) * h, cur, msgs)
-                    last = cur
-                    seen = count[0]
+        for k in range(k0, k1):
+            t = t0 + k * h
+            for name, do_step, c, transfers in plan:
+                do_step(c, t, h, 1)
+                for get, c1, vrs, n, buf, sets in transfers:
+                    get(c1, vrs, n, buf)
+                    for set_, c2, vrs2, m, view in sets:
+                        set_(c2, vrs2, m, view)
+            if detector is None:
+                continue
+            name = INS
+            ev_get(ev_c, ev_vrs, ev_n, ev_buf)
+            cur = ev_buf[:]
+            if cur != last or count[0] != seen:
+                msgs = [r[3] for r in fmulog.since(log, seen) if r[0] == INS and r[1] == 0] \
+                    if log is not None else []
+                detector.update(t0 + (k + 1) * h, cur, msgs)
+                last = cur
+                seen = count[0]
     except FMICallException as e:
         raise _FmuCallFailed(e, name, t0 + k * h) from None
 
