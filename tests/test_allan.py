@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from sins_core.noise import AllanCoefficients, synthesize
-from sins_fmu.allan import allan_deviation, analyse_record, fit_allan
+from sins_fmu.allan import (agreement_tolerance, allan_deviation, analyse_record, fit_allan,
+                             synthesized_curves)
 from sins_fmu.allan_cli import main
 from sins_fmu.allan_io import ARCSEC, read_csv, read_psins
 from sins_fmu.allan_ssv import imu_parameters, read_imu_ssv, write_imu_ssv
@@ -32,76 +33,183 @@ def quiet_fits(lasergyro):
 
 # ---------------------------------------------------------------------------- round trip
 def test_round_trip_recovers_coefficients():
-    """Synthesize N, B (t_c 20 s), K, q over 10 seeds; the fit recovers N and K within 10 %,
-    B within 20 % (medians), and flags (almost) nothing as motion."""
-    H, n = 0.1, 40000
-    N, t_c = 1e-4, 20.0
+    """Synthesize N, B (t_c 5 s), K, Q and the count q (fixed, as for a PSINS record) in 20
+    realizations; the fit recovers N, K and Q within 10 %, B within 20 % (medians), and flags
+    (almost) nothing as motion.  (With 10 realizations the median of K still moved by +-12 %
+    from one seed to the next: K shows only at the last taus.)"""
+    H, n, reps = 0.1, 40000, 20
+    N, t_c = 1e-4, 5.0
     B = 3 * N / math.sqrt(1.89 * t_c) / 0.664       # GM peak 3x the white level there
-    K = 0.664 * B * math.sqrt(3 / 200)              # RRW reaches the B level at 200 s
-    truth = AllanCoefficients(N=N, B=B, t_c=t_c, K=K, q=N * math.sqrt(H))
+    K = 0.664 * B * math.sqrt(3 / 40)               # RRW reaches the B level at 40 s
+    Q = N * math.sqrt(1 / 3)                        # white angle = white rate at 1 s
+    q = N * math.sqrt(H)                            # a count of one white-noise step
+    truth = AllanCoefficients(N=N, B=B, t_c=t_c, K=K, Q=Q, q=q)
+    x = synthesize([truth] * reps, np.random.default_rng(0), H, n) / H
     ratios, flagged, total = [], 0, 0
-    for seed in range(10):
-        x = synthesize([truth], np.random.default_rng(seed), H, n)[:, 0] / H
-        cu = allan_deviation(x, 1 / H)
-        f = fit_allan(cu.taus, cu.adev, cu.err, cu.n_clusters)
-        ratios.append([f.coefs.N / N, f.coefs.B / B, f.coefs.K / K])
+    for i in range(reps):
+        cu = allan_deviation(x[:, i], 1 / H)
+        f = fit_allan(cu.taus, cu.adev, cu.err, cu.n_clusters, fix={"q": q})
+        ratios.append([f.coefs.N / N, f.coefs.B / B, f.coefs.K / K, f.coefs.Q / Q])
         flagged += int(f.motion.sum())
         total += len(cu.taus)
+        assert f.coefs.q == q and not np.any(f.reason == "below")
     med = np.median(ratios, axis=0)
-    print("round-trip medians N, B, K:", med)
-    assert abs(med[0] - 1) < 0.10 and abs(med[2] - 1) < 0.10 and abs(med[1] - 1) < 0.20
+    print("round-trip medians N, B, K, Q:", med)
+    assert np.all(np.abs(med[[0, 2, 3]] - 1) < 0.10) and abs(med[1] - 1) < 0.20
     assert flagged <= 0.05 * total
 
 
+def test_white_angle_noise_is_capped_by_the_record_at_short_taus():
+    """An Allan curve that falls as 1/tau only beyond 1 s (white rate noise below): white angle
+    noise explaining the fall would exceed the record at the short taus, so under the noise
+    ceiling Q stays small and the steep taus are motion the model does not reproduce (their
+    shape, or the record in excess of the model); the empirical fit
+    (no ceiling) takes them as Q and ends far above the record at 0.01 s ('below')."""
+    taus = np.geomspace(0.01, 100, 41)
+    N, Q = 1e-4, 3e-4
+    avar = N ** 2 / taus + 3 * Q ** 2 / taus ** 2 * taus ** 4 / (1 + taus ** 4)
+    adev = np.sqrt(avar)
+    err = adev * 0.02
+    phys = fit_allan(taus, adev, err, fix={"q": 0.0}, tau_min=1.0)
+    emp = fit_allan(taus, adev, err, fix={"q": 0.0}, tau_min=1.0, noise_ceiling=False)
+    assert np.all(phys.model_adev <= adev * 1.05 * 1.011)      # the ceiling: 5 %, 1 sigma
+    assert phys.coefs.Q < 0.1 * Q
+    steep = (taus > 3) & (taus < 15)
+    assert np.all(phys.unreproduced[steep]) and "excess" in phys.reason[steep]
+    assert emp.coefs.Q > 0.5 * Q and emp.agree[taus >= 1.5].all()
+    assert emp.model_adev[0] > 10 * adev[0] and emp.reason[0] == "below"
+
+
+def test_q_and_Q_are_not_fitted_together():
+    taus = np.geomspace(0.01, 10, 20)
+    adev = np.sqrt(3 * 1e-6 ** 2 / taus ** 2 + 1e-5 ** 2 / taus)
+    f = fit_allan(taus, adev, adev * 0.01)
+    assert f.fixed["q"] == 0.0 and f.coefs.Q == pytest.approx(1e-6, rel=0.02)
+    assert any("fitted as the white angle noise Q" in n for n in f.notes)
+    g = fit_allan(taus, adev, adev * 0.01, fix={"Q": 0.0})
+    assert g.coefs.Q == 0.0 and g.coefs.q == pytest.approx(math.sqrt(12) * 1e-6, rel=0.02)
+
+
+# --------------------------------------------------------------------------- tilt coherence
+def _tilting_record(tilt_amp, seed=0, n=60000, dt=0.01):
+    """Six channels at rest (y up): white sensor noise plus a slow random tilt about x and z,
+    seen by the gyros as its rate and by the accelerometers through gravity."""
+    from sins_fmu.allan_io import ImuRecord
+
+    rng = np.random.default_rng(seed)
+    k = np.exp(-np.arange(0, 2000) * dt / 5.0)         # 5-s smoothing of white noise
+    theta = np.column_stack([np.convolve(rng.standard_normal(n + 2000), k, "valid")[:n + 1]
+                             for _ in range(3)])
+    theta *= tilt_amp / theta.std(axis=0)
+    theta[:, 1] = 0.0
+    g = np.array([0.0, 9.8, 0.0])
+    rate = np.diff(theta, axis=0) / dt + 1e-5 / math.sqrt(dt) * rng.standard_normal((n, 3))
+    mid = 0.5 * (theta[1:] + theta[:-1])
+    force = g + np.cross(g, mid) + 1e-4 / math.sqrt(dt) * rng.standard_normal((n, 3))
+    t = dt * np.arange(1, n + 1)
+    chans = {f"gyro_{a}": rate[:, i] for i, a in enumerate("xyz")}
+    chans.update({f"accel_{a}": force[:, i] for i, a in enumerate("xyz")})
+    return ImuRecord("synthetic", t, dt, chans)
+
+
+def test_tilt_coherence_finds_a_tilt_and_nothing_in_pure_noise():
+    from sins_fmu.allan import default_taus, tilt_coherence
+
+    taus = default_taus(60000, 100.0, tau_min=1.0)
+    tilted, why = tilt_coherence(_tilting_record(2e-4), taus)
+    assert set(tilted) == {"gyro_x", "gyro_z", "accel_x", "accel_z"} and "gyro_y" in why
+    span = taus <= 10.0
+    for ch in ("gyro_x", "gyro_z", "accel_x", "accel_z"):
+        share, sigma = tilted[ch]
+        assert np.all(np.abs(share[span] - 1) < 0.15), (ch, share)
+        assert np.all(share[span] - 2 * sigma[span] > 0.5), (ch, share, sigma)
+    quiet, _ = tilt_coherence(_tilting_record(0.0), taus)
+    for ch, (share, sigma) in quiet.items():
+        assert not np.any(share - 2 * sigma >= 0.5), (ch, share, sigma)
+
+
 # ----------------------------------------------------------------------------- real data
+#: tau ranges (s) over which the fit of the quiet stretch reproduces the record with margin;
+#: below them the record is motion that no noise model under the record reproduces
+QUIET_AGREE = {"gyro_x": (36.1, 112.5), "gyro_y": (28.7, 112.5), "gyro_z": (45.3, 112.5),
+               "accel_x": (1.49, 112.5), "accel_y": (11.6, 112.5), "accel_z": (0.95, 112.5)}
+
+
 def test_real_record_quiet_stretch_synthesis_matches(lasergyro, quiet_fits):
-    """Synthesize from the fit of 600-1500 s; over each channel's noise-dominated taus the
-    synthesized Allan deviation (mean of 4 realizations) agrees with the record within 25 %
-    where the record has >= 30 clusters (tau <= 30 s) and within max(25 %, 2 sigma) up to
-    tau = 112 s (8 clusters).  The accelerometers' x and z are noise-dominated over 3-90 s."""
+    """Synthesize from the fit of 600-1500 s (16 realizations, Allan variances averaged):
+    over each channel's stated range the model and the synthesized Allan deviation agree with
+    the record within +-25 %, 2 sigma where the record's 1-sigma exceeds 12.5 % (the
+    synthesized curve's own scatter added); accel_z over 1-90 s."""
     rec = lasergyro.window(*QUIET)
-    chans = list(quiet_fits)
-    reps = 4
-    coefs = [quiet_fits[c].coefs for c in chans] * reps
-    x = synthesize(coefs, np.random.default_rng(0), rec.dt_s, len(rec.t_s)) / rec.dt_s
-    for i, ch in enumerate(chans):
+    reps = 16
+    synth = synthesized_curves(quiet_fits, rec.rate_hz, len(rec.t_s), reps=reps, seed=0)
+    for ch, (lo, hi) in QUIET_AGREE.items():
         f = quiet_fits[ch]
-        avar = np.mean([allan_deviation(x[:, i + r * len(chans)], rec.rate_hz,
-                                        f.curve.taus).adev ** 2 for r in range(reps)], axis=0)
-        ratio = np.sqrt(avar) / f.curve.adev
-        rel = 1 / np.sqrt(2 * (f.curve.n_clusters - 1))
-        tol = np.where(f.curve.n_clusters >= 30, 0.25,
-                       np.maximum(0.25, 2 * rel * math.sqrt(1 + 1 / reps)))
-        sel = f.noise
-        print(ch, "noise-dominated", f.noise_ranges(), "ratio",
-              np.round(ratio[sel], 2).tolist())
-        assert sel.sum() >= 4
-        assert np.all(np.abs(ratio[sel] - 1) <= tol[sel]), (ch, ratio[sel], tol[sel])
+        span = (f.curve.taus >= lo * 0.99) & (f.curve.taus <= hi * 1.01)
+        ratio = synth[ch].adev / f.curve.adev
+        tol = agreement_tolerance(f.curve.adev, f.curve.err, reps)
+        print(ch, f.agreement_ranges(), np.round(ratio[span], 2).tolist())
+        assert np.all(f.agree[span]), (ch, f.agreement_ranges())
+        assert np.all(np.abs(ratio[span] - 1) <= tol[span]), (ch, ratio[span], tol[span])
+        assert not np.any(f.reason == "below")          # the noise stays under the record
+    span = (quiet_fits["accel_z"].curve.taus >= 1.0) & (quiet_fits["accel_z"].curve.taus <= 90)
+    assert np.all(quiet_fits["accel_z"].agree[span])
+
+
+def test_real_record_quiet_stretch_says_where_it_is_motion(quiet_fits):
+    """The horizontal gyros and accelerometers see one tilt (through gravity) over seconds to
+    minutes: motion-dominated, and where the model reproduces it 'fitted empirically'; the
+    gyros' steep fall from 0.3 s to 20 s is motion no noise under the record explains; the
+    gyros' vibration hump at 0.1-0.6 s is motion too."""
+    for ch in ("gyro_x", "gyro_z"):
+        f = quiet_fits[ch]
+        span = (f.curve.taus >= 1.0) & (f.curve.taus <= 90.0)
+        assert np.all(f.motion[span]) and np.all(f.reason[span] == "tilt"), f.reason[span]
+        assert np.all(f.empirical[(f.curve.taus >= 45) & (f.curve.taus <= 90)])
     for ch in ("accel_x", "accel_z"):
         f = quiet_fits[ch]
-        span = (f.curve.taus >= 3.0) & (f.curve.taus <= 90.0)
-        assert np.all(f.noise[span]), (ch, f.noise_ranges())
-
-
-def test_real_record_gyros_are_motion_dominated_below_a_second(quiet_fits):
-    """The vibration / rocking hump at 0.1-1 s: all three gyros say motion, not noise."""
+        span = (f.curve.taus >= 3.0) & (f.curve.taus <= 23.0)
+        assert np.all(f.reason[span] == "tilt") and np.all(f.empirical[span]), f.reason[span]
+        assert np.all(f.noise[f.curve.taus >= 71.0])
+    f = quiet_fits["gyro_y"]
+    steep = (f.curve.taus >= 0.3) & (f.curve.taus <= 18.0)
+    assert np.all(f.unreproduced[steep]), f.reason[steep]
+    assert np.all(f.noise[(f.curve.taus >= 28.7) & (f.curve.taus <= 90.0)])
+    assert f.coefs.Q < 1e-6                               # capped by the 10-20 ms record
     for ch in ("gyro_x", "gyro_y", "gyro_z"):
         f = quiet_fits[ch]
         span = (f.curve.taus >= 0.12) & (f.curve.taus <= 0.6)
         assert np.all(f.motion[span]), (ch, f.motion_ranges())
 
 
+def test_real_record_empirical_q_overshoots_the_short_taus(lasergyro):
+    """Without the noise ceiling, Q takes the gyros' steep fall and the model reproduces
+    1-90 s, but lies 4 to 40 times above the record at 10-50 ms: no sensor noise can."""
+    fits = analyse_record(lasergyro.window(*QUIET), noise_ceiling=False, tilt_test=False)
+    for ch in ("gyro_x", "gyro_y", "gyro_z"):
+        f = fits[ch]
+        span = (f.curve.taus >= 1.0) & (f.curve.taus <= 90.0)
+        short = f.curve.taus <= 0.05
+        ratio = f.model_adev[short] / f.curve.adev[short]
+        assert np.all(f.agree[span]), (ch, f.agreement_ranges())
+        assert np.all(ratio > 4) and np.max(ratio) > 12, (ch, ratio)
+        assert np.all(f.reason[short] == "below")
+
+
 def test_full_record_short_taus_flagged_as_motion(lasergyro):
     """Whole record (rocking in minutes 0-10, 16, 25-31): every channel is motion-dominated
-    over 0.12-0.6 s; the accelerometers are noise-dominated beyond 30 s."""
+    over 0.12-0.6 s; the horizontal accelerometers see the tilt over 3-60 s and are
+    noise-dominated beyond 116 s."""
     fits = analyse_record(lasergyro)
     for ch, f in fits.items():
         short = (f.curve.taus >= 0.12) & (f.curve.taus <= 0.6)
         assert np.all(f.motion[short]), (ch, f.motion_ranges())
         assert f.coefs.q == lasergyro.quantization[ch]        # the LSB, fixed
-        if ch.startswith("accel"):
-            long = (f.curve.taus >= 30.0) & (f.curve.taus <= 200.0)
-            assert np.all(f.noise[long]), (ch, f.noise_ranges())
+    for ch in ("accel_x", "accel_z"):
+        f = fits[ch]
+        tilt = (f.curve.taus >= 3.0) & (f.curve.taus <= 60.0)
+        assert np.all(f.reason[tilt] == "tilt"), (ch, f.reason[tilt])
+        assert np.all(f.noise[f.curve.taus >= 116.0]), (ch, f.noise_ranges())
 
 
 # ------------------------------------------------------------------------------- readers
@@ -218,48 +326,54 @@ def test_fit_rejects_bad_curves():
     taus = np.array([1.0, 2.0, 4.0, 8.0])
     with pytest.raises(InputError, match="finite and > 0"):
         fit_allan(taus, np.array([1.0, np.nan, 1.0, 1.0]), np.full(4, 0.1))
-    with pytest.raises(InputError, match="cannot fix unknown coefficient 'Q'"):
-        fit_allan(taus, 1 / np.sqrt(taus), np.full(4, 0.01), fix={"Q": 1.0})
+    with pytest.raises(InputError, match="cannot fix unknown coefficient 'X'"):
+        fit_allan(taus, 1 / np.sqrt(taus), np.full(4, 0.01), fix={"X": 1.0})
+    with pytest.raises(InputError, match="tilt_share has shape"):
+        fit_allan(taus, 1 / np.sqrt(taus), np.full(4, 0.01), tilt_share=np.zeros(3))
 
 
 # ------------------------------------------------------------------------------------ SSV
 def test_imu_ssv_round_trip(tmp_path):
-    coefs = {"gyro_x": AllanCoefficients(N=1e-6, B=2e-7, t_c=30.0, K=3e-9, q=4.8e-7),
-             "accel_z": AllanCoefficients(N=1e-4, B=5e-5, t_c=60.0, K=1e-6, q=1.2e-3)}
+    coefs = {"gyro_x": AllanCoefficients(N=1e-6, B=2e-7, t_c=30.0, K=3e-9, Q=2e-7, q=4.8e-7),
+             "accel_z": AllanCoefficients(N=1e-4, B=5e-5, t_c=60.0, K=1e-6, Q=3e-4, q=1.2e-3)}
     path = write_imu_ssv(tmp_path / "noise.ssv", coefs)
     back = read_imu_ssv(path)
     assert back["gyro_x"] == coefs["gyro_x"] and back["accel_z"] == coefs["accel_z"]
     assert back["gyro_y"] == AllanCoefficients()           # written as zero noise
     names = set(imu_parameters(coefs))
-    assert len(names) == 30
+    assert len(names) == 36
     for axis in "xyz":
         assert {f"Imu.gyro_arw_{axis}_radpsqrts", f"Imu.gyro_bi_{axis}_radps",
                 f"Imu.gyro_bi_tc_{axis}_s", f"Imu.gyro_rrw_{axis}_radpspsqrts",
-                f"Imu.gyro_quant_{axis}_rad", f"Imu.accel_vrw_{axis}_mpspsqrts",
-                f"Imu.accel_bi_{axis}_mps2", f"Imu.accel_bi_tc_{axis}_s",
-                f"Imu.accel_rrw_{axis}_mps2psqrts", f"Imu.accel_quant_{axis}_mps"} <= names
+                f"Imu.gyro_qn_{axis}_rad", f"Imu.gyro_quant_{axis}_rad",
+                f"Imu.accel_vrw_{axis}_mpspsqrts", f"Imu.accel_bi_{axis}_mps2",
+                f"Imu.accel_bi_tc_{axis}_s", f"Imu.accel_rrw_{axis}_mps2psqrts",
+                f"Imu.accel_qn_{axis}_mps", f"Imu.accel_quant_{axis}_mps"} <= names
     text = path.read_text()
-    assert 'unit="rad/s"' in text and 'unit="m/s2"' in text
+    for unit in ("rad/s", "m/s2", "rad/sqrt(s)", "m/s/sqrt(s)", "rad/s/sqrt(s)", "m/s2/sqrt(s)"):
+        assert f'unit="{unit}"' in text
 
 
 # ------------------------------------------------------------------------------------ CLI
 def test_cli_synth_then_fit(tmp_path, capsys):
     csv = tmp_path / "synth.csv"
     assert main(["allan", "synth", "--coef", "gyro:N=1e-4,B=2e-5,t_c=5", "--coef",
-                 "accel:N=1e-3", "--duration", "400", "--rate", "50", "--seed", "1",
+                 "accel:N=1e-3,Q=2e-4", "--duration", "400", "--rate", "50", "--seed", "1",
                  "--out", str(csv)]) == 0
     rec = read_csv(csv)
     assert rec.rate_hz == pytest.approx(50) and len(rec.channels) == 6
     ssv, out = tmp_path / "fit.ssv", tmp_path / "plots"
     assert main(["allan", "fit", str(csv), "--ssv", str(ssv), "--out", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "gyro_x:" in text and "noise-dominated  tau (s)" in text
+    assert "gyro_x:" in text and "noise-dominated " in text
+    assert "fitted empirically, motion-dominated" in text and "synthesized from the fits" in text
     assert (out / "allan_synth.png").stat().st_size > 10000
     assert (out / "synth_synth.png").stat().st_size > 10000
     assert (out / "allan_synth.csv").is_file()
     fitted = read_imu_ssv(ssv)
     assert fitted["gyro_x"].N == pytest.approx(1e-4, rel=0.2)
     assert fitted["accel_y"].N == pytest.approx(1e-3, rel=0.2)
+    assert fitted["accel_y"].Q == pytest.approx(2e-4, rel=0.3) and fitted["accel_y"].q == 0.0
 
 
 def test_cli_bad_input_exit_2(tmp_path, capsys):
@@ -276,3 +390,21 @@ def test_cli_bad_input_exit_2(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         main(["allan", "synth", "--coef", "gyro:N=1", "--out", str(tmp_path / "x.csv")])
     assert e.value.code == 2
+
+
+def test_plots_write_readable_pngs(tmp_path):
+    """Figure 3 (with the empirical fit's 'model above the record' shading) and figure 4."""
+    from sins_fmu.allan_plots import plot_allan, plot_synth_vs_record
+
+    taus = np.geomspace(0.01, 100, 41)
+    adev = np.sqrt(1e-8 / taus + 3 * 9e-8 / taus ** 2 * taus ** 4 / (1 + taus ** 4))
+    fits = {"gyro_x": fit_allan(taus, adev, adev * 0.02, tau_min=1.0, noise_ceiling=False),
+            "accel_x": fit_allan(taus, adev, adev * 0.02)}
+    png = plot_allan(fits, None, tmp_path / "fig3.png", title="test")
+    assert png.stat().st_size > 20000
+    t = 0.01 * np.arange(1, 3001)
+    rng = np.random.default_rng(0)
+    sig = {c: 1e-5 * rng.standard_normal(len(t)) for c in ("gyro_x", "gyro_y")}
+    rec = {c: v + 1e-4 * (np.abs(t - 20) < 0.5) for c, v in sig.items()}
+    png = plot_synth_vs_record(t, sig, rec, tmp_path / "fig4.png", window_s=5.0)
+    assert png.stat().st_size > 20000

@@ -3,9 +3,12 @@
 ``allan_deviation(x, rate, taus)``  overlapping Allan deviation (``allantools.oadev``, rate data)
                                     with the number of clusters and the 1-sigma error per tau
 ``fit_allan(taus, adev, err, ...)`` weighted least-squares fit of the Allan-variance model of
-                                    ``sins_core.noise`` (N, B with t_c, K, q) and the per-tau
-                                    noise-/motion-dominated classification
-``analyse_record(record, ...)``     both for every channel of an ``ImuRecord``
+                                    ``sins_core.noise`` (N, B with t_c, K, Q; q fixed) and the
+                                    per-tau noise-/motion-dominated classification
+``tilt_coherence(record, taus)``    per tau, the share of each horizontal channel's Allan
+                                    variance that is a tilt seen alike by gyros and, through
+                                    gravity, accelerometers (motion)
+``analyse_record(record, ...)``     all of it for every channel of an ``ImuRecord``
 ``imu_parameters`` / ``write_imu_ssv`` / ``read_imu_ssv``  the Imu FMU's noise parameters
                                     (re-exported from ``allan_ssv``)
 
@@ -15,17 +18,21 @@ conservative for the overlapping estimator.  A tau needs ``MIN_CLUSTERS`` cluste
 record is too short for it (``InputError``).
 
 **Fit.**  The model Allan variance ``N^2/tau + sigma_b(B)^2 g(tau/t_c)/(tau/t_c)^2 + K^2 tau/3 +
-q^2/(4 tau^2)`` (``sins_core.noise.allan_variance_model``) is linear in (N^2, B^2, K^2, q^2) for
-a given t_c.  For each t_c we solve the weighted least-squares problem with non-negative squares
-exactly (all active sets of the four terms) and iterate the weights on the model (3 passes);
-the residual of point i is ``(model_i - avar_i) / (2 r_i model_i)`` with the relative adev error
-``r_i = sqrt((err_i/adev_i)^2 + ERR_FLOOR^2)`` (the floor stands for the model's own error and
-keeps the many precise short-tau points from outweighing the rest).  t_c is fitted (a log grid
-from tau_lo/4 to tau_hi, then golden-section refinement) unless fixed; if the fit puts B at 0,
-t_c is meaningless and reported as the default with no uncertainty.  Any coefficient can be
-fixed (``fix={"q": 4.8e-7}``); for a record whose quantization count is known (PSINS LSB),
-``analyse_record`` fixes q to it: otherwise the -1 slope of bounded motion would be read as
-quantization, which the synthesized (zero-motion) signal cannot reproduce.
+3 Q^2/tau^2 + q^2/(4 tau^2)`` (``sins_core.noise.allan_variance_model``) is linear in (N^2, B^2,
+K^2, Q^2, q^2) for a given t_c.  For each t_c we solve the weighted least-squares problem with
+non-negative squares (Lawson-Hanson NNLS) under the noise ceiling below, and iterate the weights
+on the model (3 passes); the residual of point i is ``(model_i - avar_i) / (2 r_i model_i)`` with the
+relative adev error ``r_i = sqrt((err_i/adev_i)^2 + ERR_FLOOR^2)`` (the floor stands for the
+model's own error and keeps the many precise short-tau points from outweighing the rest).  t_c is
+fitted (a log grid from tau_lo/4 to tau_hi, then golden-section refinement) unless fixed; if the
+fit puts B at 0, t_c is meaningless and reported as the default with no uncertainty.  Any
+coefficient can be fixed (``fix={"q": 4.8e-7}``).  Q (white angle / velocity noise, the IEEE 952
+"quantization noise" coefficient) and q (the readout's count) have the same ``tau^-2`` Allan
+shape, so only one of them can be fitted: ``analyse_record`` fixes q to the record's known LSB
+(PSINS) and fits Q on top of it; without a known LSB q is fixed at 0 and Q takes the whole
+``tau^-2`` term (``--fit-q``: fit q, Q fixed at 0).  A fitted Q far above the LSB's own
+``q / sqrt(12)`` is noted: it is not quantization but readout (dither) noise or bounded angular
+motion, which the Allan curve alone cannot tell apart.
 
 **Uncertainties**: from the covariance ``s^2 (J^T J)^-1`` of the weighted fit at the optimum
 (J over the squared linear coefficients and ln t_c; ``s^2 = max(1, chi^2 / dof)``), mapped to the
@@ -33,30 +40,81 @@ coefficients (``sigma_N = sigma_{N^2} / (2 N)``).  For a term fitted as 0 the en
 upper limit ``sqrt(sigma_{c})``.  Neighbouring overlapping Allan points are correlated, which this
 ignores: read the numbers as formal (optimistic) uncertainties.
 
-**Noise- or motion-dominated** (per tau).  Motion (rocking, vibration, a manoeuvre) is
-independent of the sensor noise, so it only ever *adds* Allan variance: the noise model must lie
-on or below the record, and the record is noise-dominated where the two agree.
-1. *shape test* (model-free): every noise term has a log-log Allan-deviation slope in
-   [-1, +1/2] (quantization -1, white -1/2, bias instability 0, Gauss-Markov between -1/2 and
-   +1/2, rate random walk +1/2), and so does any sum of them; where the quantization count is
-   known (fixed q) and explains less than ``QUANT_SHARE`` of the Allan variance the band is
-   [-1/2, +1/2] (a steeper fall means a bounded, returning excursion: motion).  A baseline of a
-   factor ``SLOPE_BASELINE`` in tau whose slope leaves the band by more than
-   ``3 sigma_slope + SLOPE_MARGIN`` marks its taus motion-dominated.  Also the curve of any sum
-   of noise terms bends down (concave, in log-log) at most as fast as a lone Gauss-Markov term,
-   ``d(slope)/d(ln tau) >= CURVATURE_MIN = -0.335``; a sharper bend (the peak of a rocking
-   hump) beyond ``3 sigma + CURVATURE_MARGIN`` marks its three taus;
-2. *excess test*: a tau where the record exceeds the fitted model by more than the tolerance
-   ``max(EXCESS_MIN, EXCESS_SIGMAS r_i)`` (relative) is motion-dominated.
-The fit starts on the longest run of consecutive taus (within [tau_min, tau_max]) passing the
-shape test and, while any of its taus is off the model by more than the tolerance on either
-side, drops the tau lying highest above the model (motion only adds) and refits.  Result: per
-tau ``''`` noise-dominated, ``'shape'`` / ``'excess'`` motion-dominated, or ``'below'`` (record
-below the model beyond the tolerance, outside the fitted taus: the model overestimates there).
+**Agreement.**  The model (or a signal synthesized from it) *reproduces* the record at tau where
+``|model / record - 1| <= tol``, ``tol = max(AGREE_TOL, AGREE_SIGMAS r)`` with the record's own
+relative 1-sigma ``r = err / adev``: 25 %, widened to 2 sigma where that exceeds 12.5 % (taus
+with fewer than ~33 clusters).  ``agreement_tolerance``; ``FitResult.agree``.
 
-What this can and cannot tell: motion whose Allan curve looks like noise (e.g. slow random
-tilting seen by an accelerometer through gravity) passes both tests; the result then describes
-sensor noise plus that motion, an upper bound of the sensor noise.
+**Noise- or motion-dominated** (per tau; ``FitResult.reason``).  Motion (rocking, sway,
+vibration, a manoeuvre) is independent of the sensor noise, so it only ever *adds* Allan
+variance: the noise model must lie on or below the record.  A tau is motion-dominated if
+1. ``'shape'`` (model-free, not fitted): no sum of the noise terms has that shape.  Every term
+   has a log-log Allan-deviation slope in [-1, +1/2] (white angle -1, white rate -1/2, bias
+   instability 0, Gauss-Markov between -1/2 and +1/2, rate random walk +1/2), and so does any
+   sum of them; a baseline of a factor ``SLOPE_BASELINE`` in tau whose slope leaves the band by
+   more than ``3 sigma_slope + SLOPE_MARGIN`` marks its taus.  (If Q and q are both fixed and
+   explain less than ``QUANT_SHARE`` of the Allan variance the band is [-1/2, +1/2].)  The
+   curve of any sum of noise terms also bends down (concave, in log-log) at most as fast as a
+   lone Gauss-Markov term, ``d(slope)/d(ln tau) >= CURVATURE_MIN = -0.335``; a sharper bend
+   (the peak of a rocking hump) beyond ``3 sigma + CURVATURE_MARGIN`` marks its three taus,
+   and over baselines of a factor ``SLOPE_BASELINE`` on either side of a tau all the taus of
+   that span;
+2. ``'tilt'`` (physical, needs all six channels, see ``tilt_coherence``): at least
+   ``TILT_SHARE`` (half) of the channel's Allan variance is a tilt that the gyros and, through
+   gravity, the accelerometers see alike, by ``TILT_SIGMAS`` (2) sigma of a circular-shift null;
+   such taus stay in the fit -- the model then describes the record *empirically*;
+3. ``'excess'``: the record is above the fitted model beyond the tolerance ``tol``.
+``'below'`` (first in precedence) marks a tau where the record is below the model beyond
+``tol``: the model overestimates the noise there, which sensor noise cannot do (only possible
+with ``noise_ceiling=False``); ``''`` a noise-dominated tau (no motion found, and the model
+reproduces the record).
+
+The result says, per tau, one of (``FitResult`` ranges, the CLI's lines):
+
+- *noise-dominated* (``noise_ranges()``): no motion test fires and the model reproduces the
+  record: the fitted terms are the sensor's noise there (or motion indistinguishable from it,
+  see the end);
+- *fitted empirically, motion-dominated* (``empirical_ranges()``): the model reproduces the
+  record, but a motion test fires (mostly ``'tilt'``): the coefficients describe the record
+  there, motion included, and bound the sensor noise from above;
+- *motion-dominated, not reproduced* (``unreproduced_motion_ranges()``): ``'shape'`` or
+  ``'excess'``, the record is above anything noise under the record can produce;
+- *model above the record* (``'below'``, only without the noise ceiling).
+
+``agreement_ranges()`` are the taus the model reproduces (the first two kinds).
+The fit starts on the longest run of consecutive taus (within [tau_min, tau_max]) passing the
+shape test and, while any of its taus is off the model by more than ``tol`` on either side,
+drops the tau lying highest above the model (motion only adds) and refits.
+
+**Noise ceiling** (default).  For the same reason the model must stay below the record at
+*every* tau, fitted or not: ``model <= record (1 + max(ERR_FLOOR, CEIL_SIGMAS r))`` (at most
+one standard deviation, 5 % at least, above it).  The
+least-squares problem is solved under these linear constraints (an active set of ceiling rows
+held at their bound).  This matters for the white angle noise: its ``tau^-1`` Allan deviation
+is largest at the shortest taus, so a Q that would explain a steep fall at seconds to minutes
+is capped by the record at one or two samples; a fall steeper than white rate noise that Q
+cannot explain under the cap (the tail of a vibration hump, a sway) is left as ``'excess'``
+motion.  ``noise_ceiling=False`` (CLI ``--empirical``) fits the chosen taus only and may put
+the model far above the record elsewhere (flagged ``'below'``).
+
+**Tilt coherence.**  For a small tilt theta (rad, body axes) the specific force changes by
+``df = fbar x theta`` (fbar the mean specific force, i.e. -gravity).  Gyro channel j: the
+phase (angle) ``theta_j`` integrated from its rate and the accelerometer-derived angle
+``theta_perp = -(fbar x df) / |fbar|^2``, both at sample centres; accelerometer channel i: its
+specific force and the gyro-predicted ``(fbar x theta)_i``.  The share is the overlapping cross
+Allan variance of channel and proxy divided by the channel's Allan variance: it estimates the
+fraction of the channel's Allan variance that is the common motion (independent sensor noises
+average out; the gain is fixed by physics).  Values above 1 mean the proxy also carries linear
+acceleration coherent with the tilt (sway about a point away from the IMU): still motion.  Its
+1-sigma is the spread over ``TILT_SHIFTS`` circular shifts of the proxy (a null without common
+motion; formal for non-stationary records).  Applied to channels within 30 deg of horizontal
+(``|fbar_axis| <= TILT_AXIS_MAX |fbar|``) when ``|fbar|`` is within 10 % of 9.8 m/s^2 (the
+record is at rest on average); the vertical channels (and any record at other attitudes or in
+manoeuvres) get no tilt test, and ``FitResult.notes`` says so.
+
+What this can and cannot tell: motion whose Allan curve looks like noise and which is not a
+tilt seen by both sensor types (e.g. a yaw sway, or vertical vibration) passes all the tests; the
+result then describes sensor noise plus that motion, an upper bound of the sensor noise.
 """
 
 from __future__ import annotations
@@ -78,10 +136,13 @@ ERR_FLOOR = 0.05
 SLOPE_MIN, SLOPE_MAX, SLOPE_MARGIN = -1.0, 0.5, 0.1
 SLOPE_WHITE, QUANT_SHARE, SLOPE_BASELINE = -0.5, 0.1, 2.0
 CURVATURE_MIN, CURVATURE_MARGIN = -0.335, 0.2
-EXCESS_MIN, EXCESS_SIGMAS, BELOW_SIGMAS = 0.25, 2.0, 1.0
+AGREE_TOL, AGREE_SIGMAS, CEIL_SIGMAS = 0.25, 2.0, 1.0
+TILT_SHARE, TILT_SIGMAS, TILT_SHIFTS, TILT_AXIS_MAX = 0.5, 2.0, 16, 0.5
+G_NOMINAL, G_RTOL = 9.8, 0.1
+QN_NOTE_FACTOR = 3.0
 MIN_FIT_POINTS = 4
-TERMS = ("N", "B", "K", "q")
-PARAMS = ("N", "B", "t_c", "K", "q")
+TERMS = ("N", "B", "K", "Q", "q")
+PARAMS = ("N", "B", "t_c", "K", "Q", "q")
 
 
 # ------------------------------------------------------------------------------ Allan deviation
@@ -149,12 +210,13 @@ class FitResult:
     ``coefs``: the fitted ``AllanCoefficients``; ``err``: 1-sigma per coefficient (``PARAMS``;
     for a term at 0 its 1-sigma upper limit; NaN for fixed ones and for t_c when B = 0);
     ``fixed``: the fixed coefficients; ``curve``: the record's Allan deviation; ``model_adev``:
-    the fitted model at ``curve.taus``; ``motion``: per tau, motion-dominated; ``reason``: per
-    tau '' (noise-dominated), 'shape' or 'excess' (motion-dominated) or 'below' (the record is
-    below the model beyond the tolerance: the model overestimates the noise there, outside the
-    fitted taus); ``fitted``: per tau, used in the fit;
-    ``chi2_red``: reduced chi^2 of the fit; ``notes``: remarks for the user; ``consistent``:
-    False if no noise model fits ``MIN_FIT_POINTS`` taus within the tolerances.
+    the fitted model at ``curve.taus``; per tau: ``motion`` (motion-dominated), ``reason``
+    ('' noise-dominated, 'shape' / 'tilt' / 'excess' motion-dominated, 'below' the model above
+    the record; see the module docstring), ``fitted`` (used in the fit), ``tol`` (agreement
+    tolerance, relative), ``agree`` (the model reproduces the record within ``tol``),
+    ``tilt_share`` / ``tilt_sigma`` (tilt-coherence share and its 1-sigma; NaN where not
+    tested); ``chi2_red``: reduced chi^2 of the fit; ``notes``: remarks for the user;
+    ``consistent``: False if no noise model fits ``MIN_FIT_POINTS`` taus within the tolerances.
     """
 
     coefs: AllanCoefficients
@@ -169,6 +231,10 @@ class FitResult:
     channel: str = ""
     notes: tuple = field(default=())
     consistent: bool = True
+    tol: np.ndarray | None = None
+    agree: np.ndarray | None = None
+    tilt_share: np.ndarray | None = None
+    tilt_sigma: np.ndarray | None = None
 
     def ranges(self, mask) -> list[tuple[float, float]]:
         """Contiguous tau ranges (s) where ``mask`` holds, as (first tau, last tau)."""
@@ -186,65 +252,112 @@ class FitResult:
         return out
 
     def motion_ranges(self):
+        """All motion-dominated taus (reproduced by the model or not)."""
         return self.ranges(self.motion)
 
     @property
     def noise(self) -> np.ndarray:
-        """Per tau: noise-dominated (passes the shape test, record within the tolerance of
-        the fitted model on both sides)."""
+        """Per tau: noise-dominated (no motion found and the model reproduces the record)."""
         return self.reason == ""
 
     def noise_ranges(self):
         return self.ranges(self.noise)
+
+    @property
+    def empirical(self) -> np.ndarray:
+        """Per tau: fitted empirically, motion-dominated (motion, yet reproduced by the model)."""
+        return self.motion & self.agree
+
+    def empirical_ranges(self):
+        return self.ranges(self.empirical)
+
+    @property
+    def unreproduced(self) -> np.ndarray:
+        """Per tau: motion-dominated, the record above the model beyond ``tol``."""
+        return self.motion & ~self.agree & (self.reason != "below")
+
+    def unreproduced_motion_ranges(self):
+        """Motion-dominated taus that the model does not reproduce (record above it)."""
+        return self.ranges(self.unreproduced)
+
+    def agreement_ranges(self):
+        """Taus where the model reproduces the record within ``tol``."""
+        return self.ranges(self.agree)
 
     def fitted_range(self) -> tuple[float, float]:
         t = self.curve.taus[self.fitted]
         return float(t[0]), float(t[-1])
 
 
+def agreement_tolerance(adev, err, reps: int | None = None) -> np.ndarray:
+    """Relative tolerance per tau for comparing a curve with the record (module docstring):
+    ``max(AGREE_TOL, AGREE_SIGMAS r)``, ``r = err / adev``; for the mean of ``reps`` synthesized
+    realizations as long as the record, r grows by ``sqrt(1 + 1 / reps)`` (their own scatter)."""
+    r = np.asarray(err, dtype=float) / np.asarray(adev, dtype=float)
+    if reps is not None:
+        r = r * math.sqrt(1.0 + 1.0 / reps)
+    return np.maximum(AGREE_TOL, AGREE_SIGMAS * r)
+
+
 def _basis(taus: np.ndarray, t_c: float) -> np.ndarray:
     """Allan variance per unit of (N^2, B^2, K^2, q^2) at taus, columns in TERMS order."""
-    unit = AllanCoefficients(N=1.0, B=1.0, t_c=t_c, K=1.0, q=1.0)
+    unit = AllanCoefficients(N=1.0, B=1.0, t_c=t_c, K=1.0, Q=1.0, q=1.0)
     terms = allan_variance_terms(unit, taus)
     return np.column_stack([terms[k] for k in TERMS])
 
 
 def _nnls_small(A: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """min |A c - y| subject to c >= 0 for a few columns, by trying every active set."""
-    ncol = A.shape[1]
-    best, best_c = math.inf, np.zeros(ncol)
+    """min |A c - y| subject to c >= 0 (Lawson-Hanson, columns scaled to unit norm)."""
+    from scipy.optimize import nnls
+
     scale = np.linalg.norm(A, axis=0)
     scale[scale == 0] = 1.0
-    As = A / scale
-    for mask in range(1, 2 ** ncol):
-        cols = [j for j in range(ncol) if mask >> j & 1]
-        sol, *_ = np.linalg.lstsq(As[:, cols], y, rcond=None)
-        if np.any(sol < 0):
-            continue
-        c = np.zeros(ncol)
-        c[cols] = sol
-        r = float(np.sum((As @ c - y) ** 2))
-        if r < best:
-            best, best_c = r, c
-    if not math.isfinite(best):
-        best_c = np.zeros(ncol)
-    return best_c / scale
+    c, _ = nnls(A / scale, y, maxiter=50 * A.shape[1])
+    return c / scale
 
 
-def _solve_linear(taus, avar, rel, t_c, fixed):
-    """Fit (N^2, B^2, K^2, q^2) at a given t_c -> (c, chi2, model avar): weighted least squares
-    with sigma_i = 2 rel_i model_i (3 passes, the first weighted on the record)."""
+_CEIL_WEIGHT = 1e-3   # relative sigma of a ceiling row held active (an equality, in effect)
+
+
+def _solve_linear(taus, avar, rel, t_c, fixed, ceiling=None):
+    """Fit the free squares of ``TERMS`` at a given t_c -> (c, chi2, model avar): weighted least
+    squares with sigma_i = 2 rel_i model_i (3 passes, the first weighted on the record).
+
+    ``ceiling = (ceil_taus, ceil_avar)``: the model must stay at or below ``ceil_avar`` at
+    ``ceil_taus`` (motion only adds: the noise is below the record everywhere); enforced by an
+    active set of ceiling rows held at their bound."""
     A = _basis(taus, t_c)
     free = [j for j, k in enumerate(TERMS) if k not in fixed]
-    known = sum((fixed[k] ** 2 * A[:, j] for j, k in enumerate(TERMS) if k in fixed),
-                np.zeros(len(taus)))
-    c = np.array([fixed[k] ** 2 if k in fixed else 0.0 for k in TERMS])
+    cvec = np.array([fixed[k] ** 2 if k in fixed else 0.0 for k in TERMS])
+    known = A @ cvec
+    if ceiling is not None:
+        Ac = _basis(ceiling[0], t_c)
+        cmax = ceiling[1]
+        known_c = Ac @ cvec
+    c = cvec.copy()
     ref = avar
     model = A @ c
     for _ in range(3):
         sig = 2.0 * rel * ref
         if free:
-            c[free] = _nnls_small(A[:, free] / sig[:, None], (avar - known) / sig)
+            rows, rhs = A[:, free] / sig[:, None], (avar - known) / sig
+            active = np.zeros(0, dtype=int)
+            for _ in range(12):
+                if len(active):
+                    w = _CEIL_WEIGHT * cmax[active]
+                    M = np.vstack([rows, Ac[active][:, free] / w[:, None]])
+                    b = np.concatenate([rhs, (cmax[active] - known_c[active]) / w])
+                else:
+                    M, b = rows, rhs
+                sol = _nnls_small(M, b)
+                if ceiling is None:
+                    break
+                over = Ac[:, free] @ sol + known_c - cmax * (1.0 + 10 * _CEIL_WEIGHT)
+                new = np.setdiff1d(np.flatnonzero(over > 0), active)
+                if not len(new):
+                    break
+                active = np.union1d(active, new[np.argsort(-over[new])][:1])
+            c[free] = sol
         model = A @ c
         ref = np.where(model > 0, model, avar)
     chi2 = float(np.sum(((avar - ref) / (2.0 * rel * ref)) ** 2))
@@ -267,18 +380,19 @@ def _golden_min(f, a: float, b: float, iters: int = 30) -> float:
     return (a + b) / 2.0
 
 
-def _fit_set(taus, avar, rel, fixed):
+def _fit_set(taus, avar, rel, fixed, ceiling=None):
     """Best (c, t_c, chi2, model) over t_c for the points given (t_c fixed if given or if B
-    is fixed at 0)."""
+    is fixed at 0); ``ceiling`` as for ``_solve_linear``."""
     if "t_c" in fixed or fixed.get("B", None) == 0.0:
         t_c = fixed.get("t_c", AllanCoefficients().t_c)
-        c, chi2, model = _solve_linear(taus, avar, rel, t_c, fixed)
+        c, chi2, model = _solve_linear(taus, avar, rel, t_c, fixed, ceiling)
         return c, t_c, chi2, model
-    lo, hi = math.log(taus[0] / 4.0), math.log(taus[-1])
+    first = taus[0] if ceiling is None else min(taus[0], ceiling[0][0])
+    lo, hi = math.log(first / 4.0), math.log(taus[-1])
     grid = np.linspace(lo, hi, 41)
 
     def loss(lt):
-        return _solve_linear(taus, avar, rel, math.exp(lt), fixed)[1]
+        return _solve_linear(taus, avar, rel, math.exp(lt), fixed, ceiling)[1]
 
     chis = [loss(g) for g in grid]
     k = int(np.argmin(chis))
@@ -287,7 +401,7 @@ def _fit_set(taus, avar, rel, fixed):
     if loss(g) > chis[k]:
         g = grid[k]
     t_c = math.exp(g)
-    c, chi2, model = _solve_linear(taus, avar, rel, t_c, fixed)
+    c, chi2, model = _solve_linear(taus, avar, rel, t_c, fixed, ceiling)
     return c, t_c, chi2, model
 
 
@@ -321,18 +435,20 @@ def _uncertainties(taus, avar, rel, c, t_c, model, fixed, chi2):
     return err
 
 
-def shape_flags(taus, adev, err, q: float | None = None) -> np.ndarray:
+def shape_flags(taus, adev, err, q: float | None = None, Q: float | None = None) -> np.ndarray:
     """Per tau: motion-dominated by the shape test of the module docstring (slope outside
-    [-1, 1/2] -- [-1/2, 1/2] where a known quantization ``q`` explains less than
-    ``QUANT_SHARE`` of the Allan variance -- or a downward bend sharper than any Gauss-Markov
-    hump, beyond the statistical tolerance)."""
+    [-1, 1/2] -- [-1/2, 1/2] where a known white angle noise (count ``q`` and coefficient ``Q``,
+    both given) explains less than ``QUANT_SHARE`` of the Allan variance -- or a downward bend
+    sharper than any Gauss-Markov hump, beyond the statistical tolerance)."""
     taus, adev, err = (np.asarray(a, dtype=float) for a in (taus, adev, err))
     flags = np.zeros(len(taus), dtype=bool)
     if len(taus) < 2:
         return flags
     rel = err / adev
     lt, la = np.log(taus), np.log(adev)
-    share = np.zeros(len(taus)) if q is None else q ** 2 / (4.0 * taus ** 2) / adev ** 2
+    known = q is not None and Q is not None
+    share = (q ** 2 / 4.0 + 3.0 * Q ** 2) / taus ** 2 / adev ** 2 if known \
+        else np.zeros(len(taus))
     for i in range(len(taus) - 1):
         j = int(np.searchsorted(lt, lt[i] + math.log(SLOPE_BASELINE) - 1e-9))
         if j >= len(taus):
@@ -340,8 +456,7 @@ def shape_flags(taus, adev, err, q: float | None = None) -> np.ndarray:
         dl = lt[j] - lt[i]
         slope = (la[j] - la[i]) / dl
         tol = 3.0 * math.hypot(rel[i], rel[j]) / dl + SLOPE_MARGIN
-        lowest = SLOPE_WHITE if q is not None and max(share[i], share[j]) < QUANT_SHARE \
-            else SLOPE_MIN
+        lowest = SLOPE_WHITE if known and max(share[i], share[j]) < QUANT_SHARE else SLOPE_MIN
         if slope > SLOPE_MAX + tol or slope < lowest - tol:
             flags[i:j + 1] = True
     dl = np.diff(lt)
@@ -355,11 +470,20 @@ def shape_flags(taus, adev, err, q: float | None = None) -> np.ndarray:
         flags[:-2] |= bent
         flags[1:-1] |= bent
         flags[2:] |= bent
+    base = math.log(SLOPE_BASELINE)
+    for i in range(len(taus)):  # the same over baselines of a factor 2 on either side
+        a = int(np.searchsorted(lt, lt[i] - base - 1e-9))
+        b = int(np.searchsorted(lt, lt[i] + base - 1e-9))
+        if b >= len(taus) or lt[i] - lt[a] < 0.8 * base or a == i:
+            continue
+        d1, d2 = lt[i] - lt[a], lt[b] - lt[i]
+        half = 0.5 * (d1 + d2)
+        curv = ((la[b] - la[i]) / d2 - (la[i] - la[a]) / d1) / half
+        sd = math.sqrt((rel[a] / d1) ** 2 + (rel[i] * (1 / d1 + 1 / d2)) ** 2
+                       + (rel[b] / d2) ** 2) / half
+        if curv < CURVATURE_MIN - (3.0 * sd + CURVATURE_MARGIN):
+            flags[a:b + 1] = True
     return flags
-
-
-def _excess(adev, model_adev, rel):
-    return adev > model_adev * (1.0 + np.maximum(EXCESS_MIN, EXCESS_SIGMAS * rel))
 
 
 def _longest_run(mask: np.ndarray) -> np.ndarray:
@@ -390,14 +514,34 @@ def _check_fixed(fixed) -> dict:
     return out
 
 
+def _span_text(t) -> str:
+    t = np.asarray(t, dtype=float)
+    return ", ".join(f"{v:.3g}" for v in t) if len(t) <= 4 else \
+        f"{len(t)} taus in {t[0]:.3g}-{t[-1]:.3g}"
+
+
+def _per_tau(values, n: int, name: str, what: str):
+    if values is None:
+        return np.full(n, np.nan)
+    a = np.asarray(values, dtype=float)
+    if a.shape != (n,):
+        raise InputError(f"{what}: {name} has shape {a.shape}, expected ({n},)")
+    return a
+
+
 def fit_allan(taus, adev, err, n_clusters=None, fix: dict | None = None,
               tau_min: float | None = None, tau_max: float | None = None,
-              channel: str = "") -> FitResult:
+              channel: str = "", tilt_share=None, tilt_sigma=None,
+              noise_ceiling: bool = True) -> FitResult:
     """Fit the noise model to an Allan-deviation curve and classify each tau.
 
     ``taus`` (s), ``adev`` and its 1-sigma ``err`` (rad/s or m/s^2); ``n_clusters`` only kept in
-    the result; ``fix``: ``{coefficient: value}`` held fixed (SI); ``tau_min``/``tau_max`` (s)
-    bound the taus used in the fit (the classification covers all).  See the module docstring.
+    the result; ``fix``: ``{coefficient: value}`` held fixed (SI; if neither q nor Q is given q
+    is fixed at 0); ``tau_min``/``tau_max`` (s) bound the taus used in the fit (the
+    classification covers all); ``tilt_share``/``tilt_sigma``: per tau, from
+    ``tilt_coherence`` (NaN: not tested); ``noise_ceiling``: the model must not exceed the
+    record by more than ``max(ERR_FLOOR, CEIL_SIGMAS r)`` at any tau, fitted or not (False:
+    an empirical fit of the fitted taus only).  See the module docstring.
     """
     taus, adev, err = (np.asarray(a, dtype=float) for a in (taus, adev, err))
     what = channel or "Allan curve"
@@ -409,41 +553,46 @@ def fit_allan(taus, adev, err, n_clusters=None, fix: dict | None = None,
         raise InputError(f"{what}: taus must increase and taus, adev, err be finite and > 0 "
                          f"(a signal without noise has adev 0 and cannot be fitted)")
     fixed = _check_fixed(fix)
+    notes = []
+    if "q" not in fixed and "Q" not in fixed:
+        fixed["q"] = 0.0
+    share = _per_tau(tilt_share, len(taus), "tilt_share", what)
+    share_sd = _per_tau(tilt_sigma, len(taus), "tilt_sigma", what)
     nc = np.zeros(len(taus), int) if n_clusters is None else np.asarray(n_clusters, int)
     curve = AllanCurve(taus, adev, nc, err)
     rel = np.sqrt((err / adev) ** 2 + ERR_FLOOR ** 2)
+    tol = agreement_tolerance(adev, err)
     avar = adev ** 2
     in_range = np.ones(len(taus), dtype=bool)
     if tau_min is not None:
         in_range &= taus >= tau_min * (1 - 1e-9)
     if tau_max is not None:
         in_range &= taus <= tau_max * (1 + 1e-9)
-    shape = shape_flags(taus, adev, err, fixed.get("q"))
+    shape = shape_flags(taus, adev, err, fixed.get("q"), fixed.get("Q"))
     candidates = in_range & ~shape
     if candidates.sum() < MIN_FIT_POINTS:
         raise InputError(f"{what}: fewer than {MIN_FIT_POINTS} taus in [{tau_min}, {tau_max}] "
                          f"s pass the shape test: the record is motion-dominated there and "
                          f"no noise fit is possible")
-    limit = 1.0 + np.maximum(EXCESS_MIN, EXCESS_SIGMAS * rel)
-    low = 1.0 + np.maximum(EXCESS_MIN, BELOW_SIGMAS * rel)
     use = _longest_run(candidates)
+    ceiling = (taus, (adev * (1.0 + np.maximum(ERR_FLOOR, CEIL_SIGMAS * err / adev))) ** 2) \
+        if noise_ceiling else None
     consistent = True
     while True:  # drop the tau highest above the model until the fit is consistent
         idx = np.flatnonzero(use)
-        c, t_c, chi2, model = _fit_set(taus[idx], avar[idx], rel[idx], fixed)
-        ratio = adev[idx] / np.sqrt(np.maximum(model, 1e-300))
-        if np.all(ratio <= limit[idx]) and np.all(ratio * low[idx] >= 1.0):
+        c, t_c, chi2, model = _fit_set(taus[idx], avar[idx], rel[idx], fixed, ceiling)
+        ratio = np.sqrt(np.maximum(model, 1e-300)) / adev[idx]        # model / record
+        if np.all(np.abs(ratio - 1.0) <= tol[idx]):
             break
         if len(idx) <= MIN_FIT_POINTS:
             consistent = False
             break
-        worst = int(np.argmax(ratio / limit[idx]))  # motion only adds: drop the highest
+        worst = int(np.argmin(ratio))  # motion only adds: drop the tau highest above the model
         use[idx[worst]] = False
     full = _basis(taus, t_c) @ c
     idx = np.flatnonzero(use)
     errs = _uncertainties(taus[idx], avar[idx], rel[idx], c, t_c, model, fixed, chi2)
     vals = dict(zip(TERMS, np.sqrt(c)))
-    notes = []
     if not consistent:
         notes.append(f"no noise model is consistent with {MIN_FIT_POINTS} or more taus of "
                      f"the longest run passing the shape test: the record is motion-dominated;"
@@ -455,26 +604,138 @@ def fit_allan(taus, adev, err, n_clusters=None, fix: dict | None = None,
         notes.append("no bias-instability term found: t_c is the default, not fitted")
     for k in fixed:
         errs[k] = math.nan
-    coefs = AllanCoefficients(N=vals["N"], B=vals["B"], t_c=t_c, K=vals["K"], q=vals["q"])
+    coefs = AllanCoefficients(N=vals["N"], B=vals["B"], t_c=t_c, K=vals["K"], Q=vals["Q"],
+                              q=vals["q"])
+    if "Q" not in (fix or {}) and "q" not in (fix or {}):
+        notes.append("the tau^-2 term is fitted as the white angle noise Q; the count q is "
+                     "fixed at 0 (the two have the same Allan curve)")
+    if fixed.get("q", 0.0) > 0.0 and coefs.Q > QN_NOTE_FACTOR * fixed["q"] / math.sqrt(12.0):
+        notes.append(f"Q = {coefs.Q:.3g} is {coefs.Q / (fixed['q'] / math.sqrt(12.0)):.0f} "
+                     f"times the LSB's quantization noise q/sqrt(12) = "
+                     f"{fixed['q'] / math.sqrt(12.0):.3g}: not quantization, but readout "
+                     f"(dither) noise or bounded motion -- the Allan curve cannot tell which")
     model_adev = np.sqrt(full)
-    excess = _excess(adev, model_adev, rel)
-    below = adev * low < model_adev
-    reason = np.where(shape, "shape", np.where(excess, "excess", np.where(below, "below", "")))
+    if ceiling is not None:
+        touch = ~use & (full >= ceiling[1] * (1.0 - 0.02))
+        if np.any(touch):
+            terms = _basis(taus[touch], t_c) * c
+            lead = sorted({TERMS[j] for j in np.argmax(terms, axis=1)})
+            notes.append(f"the noise ceiling holds the model down at tau = "
+                         f"{_span_text(taus[touch])} s, outside the fitted taus (there "
+                         f"{', '.join(lead)} dominate{'s' if len(lead) == 1 else ''}); the "
+                         f"uncertainties are formal and ignore this bound")
+    ratio = model_adev / adev
+    agree = np.abs(ratio - 1.0) <= tol
+    excess = ratio < 1.0 - tol
+    below = ratio > 1.0 + tol
+    tilt = np.isfinite(share) & (share - TILT_SIGMAS * np.nan_to_num(share_sd) >= TILT_SHARE)
+    reason = np.where(below, "below", np.where(shape, "shape", np.where(tilt, "tilt", np.where(
+        excess, "excess", ""))))
     dof = max(len(idx) - len([k for k in TERMS if k not in fixed]), 1)
-    return FitResult(coefs, errs, fixed, curve, model_adev, shape | excess, reason, use,
-                     chi2 / dof, channel, tuple(notes), consistent)
+    return FitResult(coefs, errs, fixed, curve, model_adev, shape | tilt | excess, reason, use,
+                     chi2 / dof, channel, tuple(notes), consistent, tol, agree, share,
+                     share_sd)
+
+
+# ------------------------------------------------------------------------- tilt coherence
+def _second_differences(phase: np.ndarray, m: int, dt: float) -> np.ndarray:
+    """Overlapping Allan differences of a rate from its phase (angle) samples."""
+    return (phase[2 * m:] - 2.0 * phase[m:-m] + phase[:-2 * m]) / (m * dt)
+
+
+def tilt_coherence(record: ImuRecord, taus, seed: int = 0) -> tuple[dict, str]:
+    """Tilt-coherence share per tau (module docstring) -> ``({channel: (share, sigma)}, why)``
+    for the channels within 30 deg of horizontal; ``why`` explains the channels left out."""
+    need = [f"{k}_{a}" for k in ("gyro", "accel") for a in "xyz"]
+    missing = [c for c in need if c not in record.channels]
+    if missing:
+        return {}, f"no tilt test: channel(s) {', '.join(missing)} missing"
+    dt = record.dt_s
+    w = np.column_stack([record.channels[f"gyro_{a}"] for a in "xyz"])
+    f = np.column_stack([record.channels[f"accel_{a}"] for a in "xyz"])
+    fbar = f.mean(axis=0)
+    g = float(np.linalg.norm(fbar))
+    if abs(g - G_NOMINAL) > G_RTOL * G_NOMINAL:
+        return {}, (f"no tilt test: the mean specific force {g:.3g} m/s^2 is not gravity (the "
+                    f"record is not at rest on average)")
+    theta = np.vstack([np.zeros(3), np.cumsum(w - w.mean(axis=0), axis=0) * dt])
+    theta = 0.5 * (theta[1:] + theta[:-1])                       # at the sample centres
+    df = f - fbar
+    theta_acc = -np.cross(fbar, df) / g ** 2                     # accelerometer-derived tilt
+    f_pred = np.cross(fbar, theta)                                 # gyro-predicted df
+    csum_f = np.vstack([np.zeros(3), np.cumsum(df, axis=0)])
+    csum_p = np.vstack([np.zeros(3), np.cumsum(f_pred, axis=0)])
+    n = len(f)
+    shifts = np.random.default_rng(seed).integers(n // 8, n - n // 8, TILT_SHIFTS)
+    m_all = np.unique(np.round(np.asarray(taus, dtype=float) / dt).astype(int))
+    horizontal = np.abs(fbar) <= TILT_AXIS_MAX * g
+    out = {}
+    for kind in ("gyro", "accel"):
+        for axis in np.flatnonzero(horizontal):
+            share, sigma = np.full(len(m_all), np.nan), np.full(len(m_all), np.nan)
+            for k, m in enumerate(m_all):
+                if 2 * m >= n:
+                    continue
+                if kind == "gyro":
+                    a = _second_differences(theta[:, axis], m, dt)
+                    b = _second_differences(theta_acc[:, axis], m, dt)
+                else:
+                    ma = (csum_f[m:, axis] - csum_f[:-m, axis]) / m
+                    mb = (csum_p[m:, axis] - csum_p[:-m, axis]) / m
+                    a, b = ma[m:] - ma[:-m], mb[m:] - mb[:-m]
+                aa = float(np.mean(a * a))
+                if aa <= 0.0:
+                    continue
+                share[k] = float(np.mean(a * b)) / aa
+                sigma[k] = float(np.std([np.mean(a * np.roll(b, s)) for s in shifts])) / aa
+            out[f"{kind}_{'xyz'[axis]}"] = (share, sigma)
+    vertical = [f"{k}_{'xyz'[a]}" for k in ("gyro", "accel") for a in np.flatnonzero(~horizontal)]
+    why = (f"no tilt test for {', '.join(vertical)} (more than 30 deg from horizontal)"
+           if vertical else "")
+    return out, why
+
+
+# ------------------------------------------------------------------- synthesized comparison
+SYNTH_REPS = 16
+
+
+def synthesized_curves(fits: dict, rate_hz: float, n_samples: int, reps: int = SYNTH_REPS,
+                       seed: int = 0) -> dict[str, AllanCurve]:
+    """Allan deviation of noise synthesized from each fit (``sins_core.noise.synthesize``,
+    ``reps`` independent realizations as long as the record, Allan variances averaged) at
+    the fit's taus -> ``{channel: AllanCurve}``; ``err`` is the 1-sigma of the mean."""
+    from sins_core.noise import synthesize
+
+    chans = list(fits)
+    reps = int(reps)
+    if reps < 1:
+        raise InputError(f"reps = {reps!r} must be at least 1")
+    x = synthesize([fits[c].coefs for c in chans] * reps, np.random.default_rng(seed),
+                   1.0 / rate_hz, int(n_samples)) * rate_hz
+    out = {}
+    for i, ch in enumerate(chans):
+        taus = fits[ch].curve.taus
+        curves = [allan_deviation(x[:, i + r * len(chans)], rate_hz, taus) for r in range(reps)]
+        adev = np.sqrt(np.mean([c.adev ** 2 for c in curves], axis=0))
+        nc = curves[0].n_clusters
+        out[ch] = AllanCurve(taus, adev, nc, adev / np.sqrt(2.0 * (nc - 1) * reps))
+    return out
 
 
 # --------------------------------------------------------------------------- whole records
 def analyse_record(record: ImuRecord, tau_min: float | None = None,
                    tau_max: float | None = None, taus=None, fix: dict | None = None,
-                   fix_known_quantization: bool = True) -> dict[str, FitResult]:
-    """Allan deviation and fit of every channel of ``record`` -> ``{channel: FitResult}``.
+                   fix_known_quantization: bool = True, tilt_test: bool = True,
+                   noise_ceiling: bool = True) -> dict[str, FitResult]:
+    """Allan deviation, tilt coherence and fit of every channel of ``record`` ->
+    ``{channel: FitResult}``.
 
     The Allan curve spans one sample to ``duration / MIN_CLUSTERS`` (or ``taus``); ``tau_min``
     and ``tau_max`` bound the fit (a ``tau_max`` beyond the record's reach is an error).  q is
-    fixed to the record's known count (``record.quantization``) unless
-    ``fix_known_quantization`` is False or ``fix`` says otherwise.
+    fixed to the record's known count (``record.quantization``) and Q fitted, unless
+    ``fix_known_quantization`` is False (then q is fitted and Q fixed at 0) or ``fix`` says
+    otherwise.  ``tilt_test``: run ``tilt_coherence`` (needs all six channels).
+    ``noise_ceiling``: keep the model below the record at every tau (``fit_allan``).
     """
     n = len(record.t_s)
     rate = record.rate_hz
@@ -486,12 +747,27 @@ def analyse_record(record: ImuRecord, tau_min: float | None = None,
                          f"({MIN_CLUSTERS * tau_max:g} s) are needed")
     if taus is None:
         taus = default_taus(n, rate)
+    tilt, why = tilt_coherence(record, taus) if tilt_test else ({}, "")
     out = {}
     for ch, x in record.channels.items():
         fx = dict(fix or {})
-        if fix_known_quantization and ch in record.quantization and "q" not in fx:
-            fx["q"] = record.quantization[ch]
+        if "q" not in fx and "Q" not in fx:
+            if not fix_known_quantization:
+                fx["Q"] = 0.0
+            elif ch in record.quantization:
+                fx["q"] = record.quantization[ch]
         curve = allan_deviation(x, rate, taus, source=f"{record.source} [{ch}]")
-        out[ch] = fit_allan(curve.taus, curve.adev, curve.err, curve.n_clusters, fix=fx,
-                            tau_min=tau_min, tau_max=tau_max, channel=ch)
+        share, sigma = tilt.get(ch, (None, None))
+        f = fit_allan(curve.taus, curve.adev, curve.err, curve.n_clusters, fix=fx,
+                      tau_min=tau_min, tau_max=tau_max, channel=ch, tilt_share=share,
+                      tilt_sigma=sigma, noise_ceiling=noise_ceiling)
+        if share is None and tilt_test:
+            f = _with_note(f, why or "no tilt test for this channel")
+        out[ch] = f
     return out
+
+
+def _with_note(f: FitResult, note: str) -> FitResult:
+    from dataclasses import replace
+
+    return replace(f, notes=f.notes + (note,))

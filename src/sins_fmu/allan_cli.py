@@ -5,16 +5,19 @@ Hook into ``sins_fmu.cli``: ``add_parser(subparsers)`` adds the ``allan`` comman
 ``sins-fmu: error: ...`` on stderr).  ``python -m sins_fmu.allan_cli ...`` runs it stand-alone.
 
 ``sins-fmu allan fit FILE [--format csv|psins] [--t-start S --t-end S] [--tau-min S --tau-max S]
-[--fit-q] [--ssv OUT.ssv] [--out DIR] [--seed N] [--no-plots]``
-    prints the coefficients with 1-sigma uncertainties and the noise-/motion-dominated tau
-    ranges per channel; writes ``DIR/allan_<stem>.png`` (recorded vs synthesized, figure 3),
-    ``DIR/synth_<stem>.png`` (synthesized signals, figure 4), ``DIR/allan_<stem>.csv`` (the
-    curves and the per-tau classification) and optionally the Imu parameter set (SSV).
+[--fit-q] [--empirical] [--reps R] [--ssv OUT.ssv] [--out DIR] [--seed N] [--no-plots]``
+    prints the coefficients with 1-sigma uncertainties and, per channel, the tau ranges that are
+    noise-dominated, fitted empirically but motion-dominated, motion-dominated and not
+    reproduced, and where the model reproduces the record (``sins_fmu.allan``), then where the
+    Allan deviation of R synthesized realizations agrees with the record; writes
+    ``DIR/allan_<stem>.png`` (recorded vs synthesized, figure 3), ``DIR/synth_<stem>.png``
+    (synthesized signals, figure 4), ``DIR/allan_<stem>.csv`` (the curves and the per-tau
+    classification) and optionally the Imu parameter set (SSV).
 ``sins-fmu allan synth (--ssv F | --coef SPEC ...) --duration S --rate HZ [--seed N] --out CSV
 [--plot PNG]``
     writes increments ``t_s,dthx[rad],...,dvz[m/s]`` (readable by ``allan fit``).
-    SPEC: ``CHANNEL:N=..,B=..,t_c=..,K=..,q=..`` (SI; CHANNEL gyro_x..accel_z, or gyro / accel
-    for all three axes); omitted coefficients are 0 (t_c 100 s).
+    SPEC: ``CHANNEL:N=..,B=..,t_c=..,K=..,Q=..,q=..`` (SI; CHANNEL gyro_x..accel_z, or gyro /
+    accel for all three axes); omitted coefficients are 0 (t_c 100 s).
 """
 
 from __future__ import annotations
@@ -30,10 +33,14 @@ from .errors import InputError
 
 PROG = "sins-fmu"
 EXIT_OK, EXIT_INPUT = 0, 2
+_COEFS = ("N", "B", "t_c", "K", "Q", "q")
 _UNITS = {"gyro": {"N": "rad/sqrt(s)", "B": "rad/s", "t_c": "s", "K": "rad/s/sqrt(s)",
-                   "q": "rad"},
+                   "Q": "rad", "q": "rad"},
           "accel": {"N": "m/s/sqrt(s)", "B": "m/s^2", "t_c": "s", "K": "m/s^2/sqrt(s)",
-                    "q": "m/s"}}
+                    "Q": "m/s", "q": "m/s"}}
+_REASONS = {"shape": "no sum of noise terms has this shape",
+            "tilt": "a tilt seen alike by gyros and accelerometers",
+            "excess": "the record is above the noise model"}
 _CSV_COLUMNS = {"gyro_x": "dthx[rad]", "gyro_y": "dthy[rad]", "gyro_z": "dthz[rad]",
                 "accel_x": "dvx[m/s]", "accel_y": "dvy[m/s]", "accel_z": "dvz[m/s]"}
 
@@ -44,7 +51,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                               "signals, synthesize noise from coefficients")
     sub = a.add_subparsers(dest="allan_command", metavar="ACTION")
     sub.required = True
-    f = sub.add_parser("fit", help="fit N, B (t_c), K, q to a recorded file")
+    f = sub.add_parser("fit", help="fit N, B (t_c), K, Q to a recorded file")
     f.add_argument("file", type=Path, help="record: CSV (t_s, name[unit] ...) or PSINS .imu")
     f.add_argument("--format", choices=("csv", "psins"), default=None,
                    help="file format (default from the suffix: .csv, .imu)")
@@ -54,8 +61,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="smallest tau used in the fit (s)")
     f.add_argument("--tau-max", type=float, default=None, metavar="S",
                    help="largest tau used in the fit (s; at most duration / 8)")
-    f.add_argument("--fit-q", action="store_true", help="fit q even when the file gives its "
-                   "quantization count (PSINS LSB); default: fixed to it")
+    f.add_argument("--fit-q", action="store_true", help="fit the tau^-2 term as the count q "
+                   "(Q fixed at 0) instead of fixing q to the file's LSB (PSINS) and fitting Q")
+    f.add_argument("--empirical", action="store_true", help="let the model exceed the record "
+                   "at taus outside the fit (default: it stays below the record at every tau, "
+                   "since motion only adds)")
+    f.add_argument("--reps", type=int, default=16, metavar="R", help="synthesized "
+                   "realizations averaged for the comparison (default 16)")
     f.add_argument("--ssv", type=Path, default=None, metavar="OUT.ssv",
                    help="write the fitted Imu noise parameters as an SSV")
     f.add_argument("--out", type=Path, default=None, metavar="DIR",
@@ -67,7 +79,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     src.add_argument("--ssv", type=Path, default=None, metavar="F",
                      help="Imu noise parameter set (as written by 'allan fit --ssv')")
     src.add_argument("--coef", action="append", default=None, metavar="SPEC",
-                     help="CHANNEL:N=..,B=..,t_c=..,K=..,q=.. (repeatable)")
+                     help="CHANNEL:N=..,B=..,t_c=..,K=..,Q=..,q=.. (repeatable)")
     s.add_argument("--duration", type=float, required=True, metavar="S", help="length (s)")
     s.add_argument("--rate", type=float, required=True, metavar="HZ", help="sampling rate")
     s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -96,9 +108,9 @@ def parse_coef_specs(specs) -> dict:
         for item in filter(None, (p.strip() for p in body.split(","))):
             k, eq, v = item.partition("=")
             k = k.strip()
-            if not eq or k not in ("N", "B", "t_c", "K", "q"):
+            if not eq or k not in _COEFS:
                 raise InputError(f"--coef {spec!r}: {item!r} is not one of N=, B=, t_c=, K=, "
-                                 f"q=")
+                                 f"Q=, q=")
             try:
                 kw[k] = float(v)
             except ValueError:
@@ -161,7 +173,7 @@ def _print_fits(rec, fits, fixed_q: bool) -> None:
         u = _UNITS[kind]
         c = f.coefs
         print(f"{ch}:")
-        for k in ("N", "B", "t_c", "K", "q"):
+        for k in _COEFS:
             v, e = getattr(c, k), f.err[k]
             if k in f.fixed:
                 text = f"{v:.4g} (fixed)"
@@ -172,43 +184,74 @@ def _print_fits(rec, fits, fixed_q: bool) -> None:
             print(f"  {k:<4}{text:<28} {u[k]}")
         if kind == "gyro":
             print(f"  (N = {c.N * 180 / math.pi * 60:.3g} deg/sqrt(h), "
-                  f"B = {c.B * 180 / math.pi * 3600:.3g} deg/h)")
+                  f"B = {c.B * 180 / math.pi * 3600:.3g} deg/h, "
+                  f"Q = {c.Q * 180 / math.pi * 3600:.3g} arcsec)")
         lo, hi = f.fitted_range()
         print(f"  fitted {int(f.fitted.sum())} taus in {lo:.3g}-{hi:.3g} s, "
               f"chi2/dof {f.chi2_red:.2f}")
-        print(f"  noise-dominated  tau (s): {_ranges(f.noise_ranges())}")
-        print(f"  motion-dominated tau (s): {_ranges(f.motion_ranges())}")
+        print(f"  model reproduces the record (+-25 %, 2 sigma at long tau) at tau (s): "
+              f"{_ranges(f.agreement_ranges())}")
+        print(f"  noise-dominated                        tau (s): {_ranges(f.noise_ranges())}")
+        print(f"  fitted empirically, motion-dominated   tau (s): "
+              f"{_ranges(f.empirical_ranges())}{_why(f, f.empirical)}")
+        print(f"  motion-dominated, not reproduced       tau (s): "
+              f"{_ranges(f.unreproduced_motion_ranges())}{_why(f, f.unreproduced)}")
         below = f.ranges(f.reason == "below")
         if below:
-            print(f"  model above the record at tau (s): {_ranges(below)}")
+            print(f"  model ABOVE the record                 tau (s): {_ranges(below)}  "
+                  f"(overestimates the noise there: impossible for sensor noise)")
         for note in f.notes:
             print(f"  note: {note}")
+
+
+def _print_synth(fits, synth, reps) -> None:
+    from .allan import agreement_tolerance
+
+    print(f"synthesized from the fits (mean of {reps} realizations as long as the record) vs "
+          f"recorded, within +-25 % (2 sigma at long tau):")
+    for ch, f in fits.items():
+        ratio = synth[ch].adev / f.curve.adev
+        ok = np.abs(ratio - 1.0) <= agreement_tolerance(f.curve.adev, f.curve.err, reps)
+        print(f"  {ch:<8} agree at tau (s): {_ranges(f.ranges(ok))}")
+
+
+def _why(f, mask) -> str:
+    kinds = [k for k in _REASONS if np.any(mask & (f.reason == k))]
+    return f"  ({'; '.join(f'{k}: {_REASONS[k]}' for k in kinds)})" if kinds else ""
 
 
 def _write_table(path, fits, synth) -> Path:
     from .fileio import atomic_write_text
 
-    lines = ["channel,tau_s,adev,adev_err,n_clusters,model_adev,synth_adev,dominated,reason"]
+    lines = ["channel,tau_s,adev,adev_err,n_clusters,model_adev,synth_adev,tolerance,agree,"
+             "tilt_share,tilt_share_sigma,dominated,reason"]
     for ch, f in fits.items():
         s = synth.get(ch) if synth else None
         for i, tau in enumerate(f.curve.taus):
             sv = repr(float(s.adev[i])) if s is not None and i < len(s.adev) else ""
             lines.append(",".join([ch, repr(float(tau)), repr(float(f.curve.adev[i])),
                                    repr(float(f.curve.err[i])), str(int(f.curve.n_clusters[i])),
-                                   repr(float(f.model_adev[i])), sv,
+                                   repr(float(f.model_adev[i])), sv, repr(float(f.tol[i])),
+                                   str(bool(f.agree[i])), _num(f.tilt_share[i]),
+                                   _num(f.tilt_sigma[i]),
                                    "motion" if f.motion[i] else "noise", str(f.reason[i])]))
     return atomic_write_text(path, "\n".join(lines) + "\n")
 
 
+def _num(x) -> str:
+    return repr(float(x)) if math.isfinite(x) else ""
+
+
 def _fit(args) -> int:
-    from .allan import allan_deviation, analyse_record, write_imu_ssv
+    from .allan import analyse_record, write_imu_ssv
     from .allan_io import read_record
 
     rec = read_record(args.file, args.format)
     if args.t_start is not None or args.t_end is not None:
         rec = rec.window(args.t_start, args.t_end)
     fits = analyse_record(rec, tau_min=args.tau_min, tau_max=args.tau_max,
-                          fix_known_quantization=not args.fit_q)
+                          fix_known_quantization=not args.fit_q,
+                          noise_ceiling=not args.empirical)
     _print_fits(rec, fits, bool(rec.quantization) and not args.fit_q)
     coefs = {ch: f.coefs for ch, f in fits.items()}
     if args.ssv is not None:
@@ -216,16 +259,18 @@ def _fit(args) -> int:
     out = args.out if args.out is not None else Path("results") / "allan" / args.file.stem
     synth = {}
     if not args.no_plots:
+        from .allan import synthesized_curves
         from .allan_plots import plot_allan, plot_signals
 
-        t, inc = synthesize_channels(coefs, rec.rate_hz, rec.duration_s, args.seed)
-        taus = next(iter(fits.values())).curve.taus
-        synth = {ch: allan_deviation(inc[ch] * rec.rate_hz, rec.rate_hz, taus) for ch in inc}
+        synth = synthesized_curves(fits, rec.rate_hz, len(rec.t_s), reps=args.reps,
+                                   seed=args.seed)
+        _print_synth(fits, synth, args.reps)
         stem = args.file.stem
-        print(f"figure   {plot_allan(fits, synth, out / f'allan_{stem}.png', title=stem)}")
-        shown = t <= min(t[-1], 60.0)
-        rates = {c: v[shown] * rec.rate_hz for c, v in inc.items()}
-        path = plot_signals(t[shown], rates, out / f"synth_{stem}.png",
+        path = plot_allan(fits, synth, out / f"allan_{stem}.png", title=stem, reps=args.reps)
+        print(f"figure   {path}")
+        t, inc = synthesize_channels(coefs, rec.rate_hz, min(rec.duration_s, 60.0), args.seed)
+        rates = {c: v * rec.rate_hz for c, v in inc.items()}
+        path = plot_signals(t, rates, out / f"synth_{stem}.png",
                             title=f"synthesized from the fit of {stem} (first 60 s)")
         print(f"figure   {path}")
     print(f"table    {_write_table(out / f'allan_{args.file.stem}.csv', fits, synth)}")

@@ -9,14 +9,16 @@ gyro                       accel                       coefficient (``sins_core.
 ``gyro_bi_x_radps``        ``accel_bi_x_mps2``         B  bias instability (IEEE 952)
 ``gyro_bi_tc_x_s``         ``accel_bi_tc_x_s``         t_c  Gauss-Markov correlation time
 ``gyro_rrw_x_radpspsqrts`` ``accel_rrw_x_mps2psqrts``  K  rate random walk
-``gyro_quant_x_rad``       ``accel_quant_x_mps``       q  quantization count
+``gyro_qn_x_rad``          ``accel_qn_x_mps``          Q  white angle / velocity noise
+``gyro_quant_x_rad``       ``accel_quant_x_mps``       q  quantization count (LSB)
 =========================  ==========================  =================================
 
 Units: N rad/sqrt(s), m/s/sqrt(s); B rad/s, m/s^2; t_c s; K rad/s/sqrt(s), m/s^2/sqrt(s);
-q rad, m/s.
-``psqrts`` reads "per square root of a second".  SSP/FMI units have integer base-unit exponents
-only, so the square-root units cannot be declared: those parameters carry their unit in the name
-and no ``unit`` attribute; the others carry ``rad/s``, ``m/s2``, ``s``, ``rad``, ``m/s``.
+Q and q rad, m/s (names as in docs/architecture.md, Imu FMU).
+``psqrts`` reads "per square root of a second".  The ``unit`` attributes are the Imu FMU's unit
+names: ``rad/sqrt(s)``, ``m/s/sqrt(s)``, ``rad/s/sqrt(s)``, ``m/s2/sqrt(s)`` (declared there
+without base units: FMI base-unit exponents are integers), ``rad/s``, ``m/s2``, ``s``, ``rad``,
+``m/s``.
 B is the flicker-floor coefficient, not the Gauss-Markov std (``sins_core.noise.sigma_b_from_B``).
 """
 
@@ -27,24 +29,22 @@ from sins_core.noise import AllanCoefficients
 from .allan_io import CHANNELS
 from .errors import InputError
 
-PARAMS = ("N", "B", "t_c", "K", "q")
+PARAMS = ("N", "B", "t_c", "K", "Q", "q")
 
-#: (prefix, coefficient, SSV unit or None) -> parameter ``{kind}_{prefix}_{axis}{suffix}``.
-#: Units with a square root of seconds have no SSP/FMI base-unit form (integer exponents
-#: only), so those parameters carry their unit in the name only.
+#: (prefix, coefficient, suffix, SSV unit) -> parameter ``{kind}_{prefix}_{axis}{suffix}``.
 _PARAM_SPEC = {
-    "gyro": (("arw", "N", "_radpsqrts", None), ("bi", "B", "_radps", "rad/s"),
-             ("bi_tc", "t_c", "_s", "s"), ("rrw", "K", "_radpspsqrts", None),
-             ("quant", "q", "_rad", "rad")),
-    "accel": (("vrw", "N", "_mpspsqrts", None), ("bi", "B", "_mps2", "m/s2"),
-              ("bi_tc", "t_c", "_s", "s"), ("rrw", "K", "_mps2psqrts", None),
-              ("quant", "q", "_mps", "m/s")),
+    "gyro": (("arw", "N", "_radpsqrts", "rad/sqrt(s)"), ("bi", "B", "_radps", "rad/s"),
+             ("bi_tc", "t_c", "_s", "s"), ("rrw", "K", "_radpspsqrts", "rad/s/sqrt(s)"),
+             ("qn", "Q", "_rad", "rad"), ("quant", "q", "_rad", "rad")),
+    "accel": (("vrw", "N", "_mpspsqrts", "m/s/sqrt(s)"), ("bi", "B", "_mps2", "m/s2"),
+              ("bi_tc", "t_c", "_s", "s"), ("rrw", "K", "_mps2psqrts", "m/s2/sqrt(s)"),
+              ("qn", "Q", "_mps", "m/s"), ("quant", "q", "_mps", "m/s")),
 }
 
 
-def parameter_name(channel: str, coefficient: str) -> tuple[str, str | None]:
+def parameter_name(channel: str, coefficient: str) -> tuple[str, str]:
     """Imu parameter name and unit of ``coefficient`` of ``channel`` (e.g. 'gyro_x', 'N' ->
-    ('gyro_arw_x_radpsqrts', None))."""
+    ('gyro_arw_x_radpsqrts', 'rad/sqrt(s)'))."""
     kind, axis = channel.split("_")
     for prefix, coef, suffix, unit in _PARAM_SPEC[kind]:
         if coef == coefficient:
@@ -52,8 +52,8 @@ def parameter_name(channel: str, coefficient: str) -> tuple[str, str | None]:
     raise KeyError(coefficient)
 
 
-def imu_parameters(coefs: dict, component: str = "Imu") -> dict[str, tuple[float, str | None]]:
-    """``{channel: AllanCoefficients}`` -> ``{"Imu.<name>": (value, unit)}`` for all 30."""
+def imu_parameters(coefs: dict, component: str = "Imu") -> dict[str, tuple[float, str]]:
+    """``{channel: AllanCoefficients}`` -> ``{"Imu.<name>": (value, unit)}`` for all 36."""
     out = {}
     for ch in CHANNELS:
         c = coefs.get(ch, AllanCoefficients())
@@ -73,11 +73,15 @@ class _Var:
 def write_imu_ssv(path, coefs: dict, component: str = "Imu", name: str | None = None):
     """Write the noise parameters of ``{channel: AllanCoefficients}`` as an SSV (all six
     channels; missing ones as zero noise) with hierarchical names ``Imu.<param>``."""
+    import warnings
+
     from .ssp import write_ssv
 
     params = imu_parameters(coefs, component)
-    return write_ssv(path, {k: v for k, (v, _) in params.items()}, name=name,
-                     variables={k: _Var(u) for k, (_, u) in params.items()})
+    with warnings.catch_warnings():  # the sqrt(s) units have no base-unit form (docstring)
+        warnings.filterwarnings("ignore", message=r"unit '.*sqrt\(s\)' left out of the Units")
+        return write_ssv(path, {k: v for k, (v, _) in params.items()}, name=name,
+                         variables={k: _Var(u) for k, (_, u) in params.items()})
 
 
 def read_imu_ssv(path) -> dict[str, AllanCoefficients]:
