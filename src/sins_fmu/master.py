@@ -781,24 +781,15 @@ def profile(ssp_path, n_steps: int = 2000, sets: Iterable[str] = ()) -> dict:
             ev = _events_reader(setup, instances)
             n_steps = min(n_steps, setup.n_steps)
             h, t0 = setup.step, setup.t0
-            # plain loop, exactly as in simulate()
+            # plain loop: the one simulate() runs, with its event check
             ev_get, ev_c, ev_vrs, ev_n, ev_buf = ev[1:] if ev else (None,) * 5
             last = ev_buf[:] if ev else None
+            if ev:
+                ev_get(ev_c, ev_vrs, ev_n, ev_buf)
+            detector = ChangeDetector(ev[0], ev_buf[:]) if ev else None
             start = pc()
             half = n_steps // 2
-            for k in range(half):
-                t = t0 + k * h
-                for name, do_step, c, transfers in plan:
-                    do_step(c, t, h, 1)
-                    for get, c1, vrs, n, buf, sets_ in transfers:
-                        get(c1, vrs, n, buf)
-                        for set_, c2, vrs2, m, view in sets_:
-                            set_(c2, vrs2, m, view)
-                if ev:
-                    ev_get(ev_c, ev_vrs, ev_n, ev_buf)
-                    cur = ev_buf[:]
-                    if cur != last:
-                        last = cur
+            _step_loop(plan, t0, h, 0, half, ev[1:] if ev else None, detector)
             total = (pc() - start) / max(1, half)
             # instrumented loop for the breakdown
             t_step = t_xfer = t_ev = 0.0

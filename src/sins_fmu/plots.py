@@ -116,17 +116,8 @@ def plot_errors(result: np.ndarray, events: Sequence[dict], path, title: str = "
             ax.axhline(0.0, color="k", lw=0.5)
     for ax in axes[-1]:
         ax.set_xlabel(tlabel)
-    colors = _event_colors(events)
-    span = float(t[-1] - t[0]) or 1.0
-    _mark_events(axes.ravel(), events, scale, label_axes=axes[0], span=span, colors=colors,
-                 with_time=False)
-    fig.suptitle(f"Navigation errors vs truth{': ' + title if title else ''}")
-    _event_legend(fig, events, colors)
-    fig.tight_layout(rect=(0, 0.06 if events else 0, 1, 1))
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(fig, axes.ravel(), axes[0], events, t, scale, False,
+                   f"Navigation errors vs truth{': ' + title if title else ''}", path)
 
 
 # below these |errors| are rounding: attitude errors are resolved to ~1e-16 rad, positions
@@ -173,10 +164,18 @@ def plot_errors_log(result: np.ndarray, events: Sequence[dict], path,
                     va="center", color="0.4")
             ax.set_yticks([])
     axes[-1].set_xlabel(tlabel)
+    return _finish(fig, axes, axes[:1], events, t, scale, True,
+                   f"|Navigation errors| (log scale){': ' + title if title else ''}", path)
+
+
+def _finish(fig, axes, label_axes, events, t, scale, with_time, suptitle, path) -> Path:
+    """Event markers and legend, title, layout; save and close."""
+    plt = _pyplot()
     colors = _event_colors(events)
     span = float(t[-1] - t[0]) or 1.0
-    _mark_events(axes, events, scale, label_axes=axes[:1], span=span, colors=colors)
-    fig.suptitle(f"|Navigation errors| (log scale){': ' + title if title else ''}")
+    _mark_events(axes, events, scale, label_axes=label_axes, span=span, colors=colors,
+                 with_time=with_time)
+    fig.suptitle(suptitle)
     _event_legend(fig, events, colors)
     fig.tight_layout(rect=(0, 0.06 if events else 0, 1, 1))
     path = Path(path)
