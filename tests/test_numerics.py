@@ -74,12 +74,13 @@ def _recon_error(h, quintic, t0=0.37):
     return err
 
 
-@pytest.mark.parametrize("quintic,order", [(True, 4), (False, 2)])
+@pytest.mark.parametrize("quintic,order", [(True, 5), (False, 3)])
 def test_rate_reconstruction_order(quintic, order):
-    """Rate error of the Hermite reconstruction falls as h^(order): quartic/quadratic polynomials."""
+    """Rate error of the Hermite reconstruction falls as h^5 (quintic Hermite of the cumulative
+    angle over two steps) and h^3 (cubic over one step); measured 5.01 and 3.03."""
     errs = [_recon_error(h, quintic) for h in (0.04, 0.02, 0.01)]
     orders = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
-    assert all(order - 0.4 < o < order + 1.4 for o in orders), orders
+    assert all(order - 0.3 < o < order + 0.3 for o in orders), orders
 
 
 def test_value_poly_quadratic_is_exact_for_quadratics():
