@@ -7,12 +7,10 @@ run; the final signed errors are tabulated per source, together with the run wit
 sources on at once, the root-sum-square (RSS) and the plain sum of the single-source results.
 For small errors the navigation errors are linear in the sensor errors, so the all-sources run
 is close to the sum, and the RSS is the budget of independent sources. Every run uses the same
-Imu seed. Caveat on the noise rows: sins_core.imu.ImuModel draws random numbers for a triad only
-when that triad has noise (gyros first), so switching on accelerometer noise changes the gyro
-realization and vice versa; within one triad the realization of each term does not depend on
-the other terms (sins_core.noise). So ``sum`` = ``all sources`` holds for the deterministic
-sources and the noise of one triad, not for gyro and accelerometer noise together (the RSS is
-unaffected as a budget).
+Imu seed; the gyro and accelerometer triads draw from generators spawned from it and every noise
+term draws a fixed count per step (sins_core.imu, sins_core.noise), so each noise term has the
+same realization alone and with the others, and ``sum`` ~ ``all sources`` holds for the noise
+rows too, up to the nonlinearity of the navigation errors.
 
 Sources (``SENSOR_TERM``, e.g. ``gyro_bias``; SENSOR is ``gyro`` or ``accel``):
 
@@ -52,8 +50,9 @@ SENSORS = ("gyro", "accel")
 #: error terms of one triad that the budget turns on, in table order
 TERMS = ("bias", "sf", "sf_asym", "nonlin", "mis", "N", "B", "K", "Q")
 NOISE_TERMS = ("N", "B", "K", "Q")
-#: the errors tabulated (sins_core.errors.ERROR_KEYS without the altitude)
-BUDGET_KEYS = ("pitch_deg", "roll_deg", "heading_deg", "north_m", "east_m", "horizontal_m")
+#: the errors tabulated (sins_core.errors.ERROR_KEYS without the altitude; psi_output_deg is the
+#: reported-heading difference, the paper's delta Psi)
+BUDGET_KEYS = ("pitch_deg", "roll_deg", "heading_deg", "psi_output_deg", "north_m", "east_m", "horizontal_m")
 RUNNERS = ("direct", "fmu")
 
 _ARCSEC = math.pi / 180.0 / 3600.0
