@@ -185,7 +185,7 @@ def _plot_envelopes(out_dir: Path, seeds) -> None:
             curves.append(dict(np.load(run / "errors.npz")))
     if not curves:
         return
-    n = min(len(c) for c in curves)
+    n = min(len(c["time"]) for c in curves)
     t = np.asarray(curves[0]["time"][:n], float) / 3600.0
     import matplotlib
     matplotlib.use("Agg")
