@@ -144,12 +144,18 @@ def from_ssv_file(path, variables: Mapping[str, Mapping]) -> list[Assignment]:
         raise InputError(str(e)) from None
     out = []
     for full, p in params.items():
-        comp, dot, name = full.partition(".")
-        if not dot:
-            raise InputError(f"{origin}: parameter name {full!r} is not of the form "
-                             "Component.parameter")
+        comp, name = _split_full(full, origin)
         out.append(resolve_typed(comp, name, p, variables, origin))
     return out
+
+
+def _split_full(full: str, origin: str) -> tuple[str, str]:
+    """``"Component.parameter"`` -> (component, parameter), or InputError naming the origin."""
+    comp, dot, name = full.partition(".")
+    if not dot:
+        raise InputError(f"{origin}: parameter name {full!r} is not of the form "
+                         "Component.parameter")
+    return comp, name
 
 
 def from_bindings(structure: SystemStructure, variables: Mapping[str, Mapping],
@@ -172,11 +178,7 @@ def from_bindings(structure: SystemStructure, variables: Mapping[str, Mapping],
     for b in structure.system_bindings:
         origin = f"{archive}: {b.origin}"
         for pname, p in b.parameters.items():
-            full = (b.prefix or "") + pname
-            c, dot, name = full.partition(".")
-            if not dot:
-                raise InputError(f"{origin}: parameter name {full!r} is not of the form "
-                                 "Component.parameter")
+            c, name = _split_full((b.prefix or "") + pname, origin)
             out.append(resolve_typed(c, name, p, variables, origin))
     return out
 
