@@ -172,7 +172,7 @@ class _Triad:
     def step(self, x1, d, h, rng):
         """Measured (sample at t + h, increment over the step) from the true ones."""
         s = self.sample(x1)
-        inc = self.increment(self.x0, x1, d, h) if self.det else d
+        inc = self.increment(self.x0, x1, d, h)
         self.x0 = np.array(x1, dtype=float)
         if not self.noisy:
             return s, inc

@@ -110,10 +110,6 @@ def smooth_trapezoid(t, t0, ramp, plateau, peak):
     d = w - plateau
     a = d - ramp
     up, pl, dn, af = (u >= 0) & (u < ramp), (w >= 0) & (w < plateau), (d >= 0) & (d < ramp), a >= 0
-    r = np.zeros_like(t)
-    rd = np.zeros_like(t)
-    i = np.zeros_like(t)
-    j = np.zeros_like(t)
     cu, su = np.cos(k * u), np.sin(k * u)
     cd, sd = np.cos(k * d), np.sin(k * d)
     r = np.where(up, half * (1 - cu), np.where(pl, peak, np.where(dn, half * (1 + cd), 0.0)))
