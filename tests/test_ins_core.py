@@ -107,6 +107,25 @@ def test_euler_only_fails_loudly(tp, stop):
         _run(tp, _ins_for(tp, algorithm="euler", align_end_s=0.0), stop)
 
 
+def test_navigation_from_a_moving_start():
+    """align_end_s = 0 with the truth's position, attitude and velocity at t0 (in cruise at
+    1500 m/s, rocking): the INS follows the truth as closely as from a stationary start."""
+    from sins_core import earth
+    track, t0 = T.Track(FAST_POLE), 200.0
+    tr = T.truth(track, [t0])
+    q_ne = earth.q_n_e(tr["lat_rad"][0], tr["lon_rad"][0])
+    from sins_core.rotations import quat_to_dcm
+    v_n = quat_to_dcm(q_ne).T @ tr["v_e"][0]          # (north, up, east)
+    assert abs(v_n[0]) > 1000.0                         # really moving
+    ip = I.InsParams(lat0_rad=tr["lat_rad"][0], lon0_rad=tr["lon_rad"][0], alt0_m=tr["alt_m"][0],
+                     psi0_rad=tr["psi_rad"][0], theta0_rad=tr["theta_rad"][0], gamma0_rad=tr["gamma_rad"][0],
+                     v_north0_mps=v_n[0], v_east0_mps=v_n[2], v_up0_mps=v_n[1], align_end_s=0.0)
+    out, _ = S.run_direct(track, ip, t0 + 100.0, t0_s=t0, record_every=100)
+    assert out["t"][0] == t0 and out["t"][-1] == pytest.approx(t0 + 100.0)
+    att, horiz = _max_errors(out)
+    assert att < 1e-8 and horiz < 1e-3
+
+
 def test_switch_conversion_is_exact():
     """Euler -> quaternion -> Euler returns the state; outputs from both forms agree to 1e-12 rad."""
     p = I.InsParams(lat0_rad=86.9 * DEG, lon0_rad=2.0, align_end_s=0.0)

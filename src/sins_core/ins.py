@@ -59,6 +59,9 @@ class InsParams:
     psi0_rad: float = 0.0
     theta0_rad: float = 0.0
     gamma0_rad: float = 0.0
+    v_north0_mps: float = 0.0
+    v_east0_mps: float = 0.0
+    v_up0_mps: float = 0.0
     align_end_s: float = 500.0
     align_level_s: float = 100.0
     level_time_constant_s: float = 10.0
@@ -130,8 +133,9 @@ class InsCore:
         self.cur = None             # inputs at t_k: (omega, f, h_aid)
         # start in Euler form unless quaternion-only; attitude given w.r.t. the geographic frame
         self.form = QUATERNION if p.algorithm == "quaternion" else EULER
+        # kappa = 0 at the start: the trihedron's axes 1, 2, 3 are north, up, east
         self.y = np.array([p.psi0_rad, p.theta0_rad, p.gamma0_rad, p.lat0_rad, p.lon0_rad, 0.0,
-                           0.0, 0.0, p.alt0_m, 0.0])
+                           p.v_north0_mps, p.v_east0_mps, p.alt0_m, p.v_up0_mps])
         if self.form == QUATERNION:
             self.y = self.euler_to_quat_state(self.y, self.t)
             self.vertical_form = self._vertical_form_for(self._lat())

@@ -10,21 +10,22 @@ from .ins import InsCore, InsSingularityError  # noqa: F401  (re-exported for ca
 
 
 def run_direct(track, ins_params, stop_time_s, step_s=0.01, imu_errors=imu.ImuErrors(), seed=1,
-               record_every=100, block=500):
-    """Run and return (records, events): records is a dict of arrays (truth_*, ins_*, err_*)."""
-    n_steps = int(round(stop_time_s / step_s))
-    core = InsCore(ins_params, 0.0)
-    tr0 = trajectory.truth(track, [0.0])
+               record_every=100, block=500, t0_s=0.0):
+    """Run from ``t0_s`` to ``stop_time_s`` and return (records, events): records is a dict of
+    arrays (truth_*, ins_*, err_*). Step k covers [t0 + k h, t0 + (k + 1) h]."""
+    n_steps = int(round((stop_time_s - t0_s) / step_s))
+    core = InsCore(ins_params, t0_s)
+    tr0 = trajectory.truth(track, [t0_s])
     sensors = imu.ImuModel(imu_errors, seed)
     w0, f0 = sensors.start(tr0["omega_ib_b"][0], tr0["f_b"][0])
     core.set_inputs0(w0, f0, tr0["alt_m"][0])
-    rec_t, rec_truth, rec_ins = [0.0], [_truth_row(tr0, 0)], [core.outputs()]
+    rec_t, rec_truth, rec_ins = [t0_s], [_truth_row(tr0, 0)], [core.outputs()]
     events = []
     k = 0
     while k < n_steps:
         kb = min(block, n_steps - k)
         ks = np.arange(k, k + kb)
-        ta, tb = ks * step_s, (ks + 1) * step_s
+        ta, tb = t0_s + ks * step_s, t0_s + (ks + 1) * step_s
         tr = trajectory.truth(track, tb)
         dth, dv = trajectory.increments(track, ta, tb)
         w, f, dth, dv = imu.measure_block(sensors, tr["omega_ib_b"], tr["f_b"], dth, dv, step_s)
