@@ -50,6 +50,4 @@ class Imu(SpecSlave):
         self.r[self._out] = np.concatenate((w, f, np.zeros(6)))
 
     def on_step(self, t, h):
-        x = self.r[self._in]
-        w, f, dth, dv = self.model.step(x[0:3], x[3:6], x[6:9], x[9:12], h)
-        self.r[self._out] = np.concatenate((w, f, dth, dv))
+        self.model.step_into(self.r[self._in], h, self.r[self._out])

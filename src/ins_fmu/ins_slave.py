@@ -97,17 +97,15 @@ class Ins(SpecSlave):
         self._write()
 
     def _write(self):
-        o = self.core.outputs()
-        self.r[self._out] = np.concatenate(([o["lat_rad"], o["lon_rad"], o["alt_m"]], o["r_e"], o["v_e"],
-                                            [o["v_north_mps"], o["v_up_mps"], o["v_east_mps"]], o["q_be"],
-                                            [o["psi_rad"], o["theta_rad"], o["gamma_rad"], o["psi_free_rad"]]))
-        for n, *_ in _INT_OUTS:
-            self.i[self.IIDX[n]] = int(o[n])
+        core = self.core
+        self.r[self._out] = core.outputs_array()
+        i, idx = self.i, self.IIDX
+        i[idx["algorithm_active"]], i[idx["mode"]] = core.form, core.mode
+        i[idx["vertical_form"]], i[idx["status"]], i[idx["substeps"]] = core.vertical_form, core.status, core.substeps
 
     def on_step(self, t, h):
-        x = self.r[self._in]
         try:
-            self.core.step(t, h, x[0:3], x[3:6], x[6:9], x[9:12], x[12])
+            self.core.step_packed(t, h, self.r[self._in])
         finally:
             self.i[self.IIDX["status"]] = self.core.status
         for te, what in self.core.pop_events():

@@ -23,11 +23,14 @@ E = B5 - B4
 A_ROWS = [np.array(row) for row in A]
 
 
+MIN_STEP_S = 1e-10
+
+
 class StepSizeError(RuntimeError):
     """The error control asked for a step below ``min_step``: the problem is (nearly) singular."""
 
 
-def integrate(rhs, t0, y0, t1, h0, rtol, atol_vec, max_step, min_step=1e-10):
+def integrate(rhs, t0, y0, t1, h0, rtol, atol_vec, max_step, min_step=MIN_STEP_S):
     """Advance from t0 to t1; returns (y1, h_next, n_accepted).
 
     ``h0`` is the first step tried (the previous call's proposal); ``h_next`` the proposal for the

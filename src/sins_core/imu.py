@@ -25,6 +25,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from . import imu_kernels as IK
 from . import noise
 
 AXES = ("x", "y", "z")
@@ -122,7 +123,10 @@ class ImuErrors:
 
 
 class _Triad:
-    """One triad's model state: last true sample, noise state and its discretization."""
+    """One triad's model state: last true sample, noise state and its discretization.
+
+    :meth:`step` runs the compiled kernel (sins_core.imu_kernels); :meth:`sample`,
+    :meth:`increment` and noise.noise_step_discrete are the reference it reproduces."""
 
     def __init__(self, err, rng):
         self.err = err
@@ -135,10 +139,21 @@ class _Triad:
         self.nonlinear = bool(np.any(self.asym) or np.any(self.k2))
         self.det = not err.deterministic_is_zero()
         self.noisy = not err.noise_is_zero()
-        self.state = noise.new_state(3, list(err.noise), rng) if self.noisy else None
         self.disc = None
         self.disc_h = None
         self.x0 = None
+        # kernel arrays: constants (imu_kernels.C_*), flags, packed noise state, outputs
+        self.cst = np.zeros((IK.N_CST, 3))
+        self.cst[IK.C_SF], self.cst[IK.C_ASYM], self.cst[IK.C_K2], self.cst[IK.C_BIAS] = (
+            self.sf, self.asym, self.k2, self.bias)
+        self.cst[IK.C_M0:IK.C_M0 + 3] = self.one_plus_m
+        self.flags = np.array([self.det, self.nonlinear, self.mis, self.noisy], dtype=np.bool_)
+        self.st = np.zeros((4, 3))
+        if self.noisy:
+            state = noise.new_state(3, list(err.noise), rng)
+            self.st[IK.S_GM], self.st[IK.S_RRW], self.st[IK.S_REM], self.st[IK.S_W] = (
+                state.gm, state.rrw, state.remainder, state.w)
+        self.out = np.zeros(6)
 
     def _shape(self, v):
         return self.one_plus_m @ v if self.mis else v
@@ -167,19 +182,32 @@ class _Triad:
 
     def noise_now(self):
         """Noise of the sample at the start (the bias processes only; no white part yet)."""
-        return self.state.gm + self.state.rrw if self.noisy else 0.0
+        return self.st[IK.S_GM] + self.st[IK.S_RRW] if self.noisy else 0.0
 
-    def step(self, x1, d, h, rng):
-        """Measured (sample at t + h, increment over the step) from the true ones."""
-        s = self.sample(x1)
-        inc = self.increment(self.x0, x1, d, h)
-        self.x0 = np.array(x1, dtype=float)
-        if not self.noisy:
-            return s, inc
-        if self.disc_h != h:
-            self.disc, self.disc_h = noise.discretize(list(self.err.noise), h), h
-        inc, sample_noise = noise.noise_step_discrete(self.state, self.disc, rng, inc)
-        return s + sample_noise, inc
+    def _discretize(self, h):
+        d = noise.discretize(list(self.err.noise), h)
+        self.disc, self.disc_h = d, h
+        for row, v in ((IK.C_WHITE, d.white), (IK.C_PHI, d.gm_phi), (IK.C_GAIN, d.gm_gain), (IK.C_L11, d.gm_l11),
+                       (IK.C_L21, d.gm_l21), (IK.C_L22, d.gm_l22), (IK.C_RL11, d.rrw_l11), (IK.C_RL21, d.rrw_l21),
+                       (IK.C_RL22, d.rrw_l22), (IK.C_Q, d.q), (IK.C_QW, d.Q)):
+            self.cst[row] = v
+
+    def step(self, x1, d, h, rng, what="input"):
+        """Measured (sample at t + h, increment over the step) from the true ones; the returned
+        array (6: sample, increment) is reused by the next call."""
+        if self.noisy:
+            if self.disc_h != h:
+                self._discretize(h)
+            z = rng.standard_normal((6, 3))
+        else:
+            z = _NO_Z
+        if not IK.triad_step(self.x0, x1, d, h, self.cst, self.flags, self.st, z, self.out):
+            raise ValueError(f"{what}: true sample {np.asarray(x1).tolist()!r} / increment "
+                             f"{np.asarray(d).tolist()!r} is not finite")
+        return self.out
+
+
+_NO_Z = np.zeros((6, 3))
 
 
 class ImuModel:
@@ -208,9 +236,21 @@ class ImuModel:
         """Measured (omega, f at t + h; dtheta, dv over [t, t + h]) from the true ones."""
         if self.ideal:
             return omega1, f1, dtheta, dv
-        w, dth = self.gyro.step(np.asarray(omega1, float), np.asarray(dtheta, float), h, self.rng_gyro)
-        a, dvm = self.accel.step(np.asarray(f1, float), np.asarray(dv, float), h, self.rng_accel)
-        return w, a, dth, dvm
+        g = self.gyro.step(np.asarray(omega1, float), np.asarray(dtheta, float), h, self.rng_gyro, "gyro")
+        a = self.accel.step(np.asarray(f1, float), np.asarray(dv, float), h, self.rng_accel, "accelerometer")
+        return g[0:3].copy(), a[0:3].copy(), g[3:6].copy(), a[3:6].copy()
+
+    def step_into(self, x, h, out):
+        """:meth:`step` on packed arrays: ``x`` = (omega, f, dtheta, dv) true (12), ``out`` the
+        measured ones (12) in the same layout."""
+        if self.ideal:
+            if not np.all(np.isfinite(x)):
+                raise ValueError(f"input: true samples / increments {x.tolist()!r} are not finite")
+            out[:] = x
+            return
+        g = self.gyro.step(x[0:3], x[6:9], h, self.rng_gyro, "gyro")
+        a = self.accel.step(x[3:6], x[9:12], h, self.rng_accel, "accelerometer")
+        out[0:3], out[3:6], out[6:9], out[9:12] = g[0:3], a[0:3], g[3:6], a[3:6]
 
 
 def measure_block(model, omega, f, dtheta, dv, h):

@@ -27,16 +27,18 @@ damped and the rotational (Coriolis) accelerations are compensated; navigation: 
 integral correction only (omega^k from the integrated velocity). The vertical channel is held by
 the altitude aid through a second-order loop.
 
-Everything here is plain Python over floats and NumPy arrays; the FMU adapter only moves numbers.
+The per-step numerics (right-hand sides, input polynomials, Dormand-Prince, outputs) are the
+kernels of sins_core.ins_kernels, compiled with numba where available; this class keeps the modes,
+switches and events. The FMU adapter only moves numbers.
 """
 import math
 from dataclasses import dataclass, fields
 
 import numpy as np
 
-from . import dopri, earth, reconstruct
-from .rotations import (dcm_s, euler_krylov_s, euler_krylov_to_q_s, euler_krylov_to_quat, qaxis_s, qconj_s,
-                        qmul_s, quat_axis, quat_conj, quat_mul, quat_to_dcm, quat_to_euler_krylov)
+from . import dopri, earth
+from . import ins_kernels as K
+from .rotations import euler_krylov_to_quat, quat_axis, quat_conj, quat_mul, quat_to_dcm, quat_to_euler_krylov
 
 EULER, QUATERNION = 1, 2
 ALIGNMENT, NAVIGATION = 1, 2
@@ -129,8 +131,14 @@ class InsCore:
         self.h_try = p.max_step_s
         self.substeps = 0
         self.events = []            # (t, text) since the last call of pop_events
-        self.prev = None            # inputs at t_{k-1}: (omega, f, h_aid, dtheta, dv, H)
-        self.cur = None             # inputs at t_k: (omega, f, h_aid)
+        # input history for the polynomials (layout: ins_kernels.H_*) and the kernels' work arrays
+        self.hist = np.zeros(K.N_HIST)
+        self.prm = np.zeros(K.N_PRM)
+        self.prm[K.P_R], self.prm[K.P_U], self.prm[K.P_MU] = p.earth_radius_m, p.earth_rate_radps, self.mu
+        self.prm[K.P_KH1], self.prm[K.P_KH2], self.prm[K.P_VEGAIN] = self.k_h1, self.k_h2, p.polar_veast_gain
+        self._coef, self._ch = np.zeros((5, 6)), np.zeros(3)
+        self._k, self._ytmp, self._u, self._fail = np.zeros((7, 12)), np.zeros(12), np.zeros(6), np.zeros(4)
+        self._x, self._out = np.zeros(K.N_IN), np.zeros(K.N_OUT)
         # start in Euler form unless quaternion-only; attitude given w.r.t. the geographic frame
         self.form = QUATERNION if p.algorithm == "quaternion" else EULER
         # kappa = 0 at the start: the trihedron's axes 1, 2, 3 are north, up, east
@@ -180,16 +188,10 @@ class InsCore:
 
     # ------------------------------------------------------------------ flags
     def _lat(self):
-        if self.form == EULER:
-            return float(self.y[3])
-        c = dcm_s(self.y[4:8].tolist())
-        return math.atan2(c[1], math.hypot(c[4], c[7]))
+        return float(K.lat_pitch(self.form, self.y)[0])
 
     def _pitch(self):
-        if self.form == EULER:
-            return float(self.y[1])
-        v = self.y[0:4]
-        return math.asin(max(-1.0, min(1.0, 2.0 * (v[1] * v[2] + v[0] * v[3]))))
+        return float(K.lat_pitch(self.form, self.y)[1])
 
     def _vertical_form_for(self, lat):
         p = self.p
@@ -207,7 +209,7 @@ class InsCore:
     def _update_flags(self):
         """Algorithm / vertical-correction switches at a communication point (never inside a step)."""
         p = self.p
-        lat, pitch = self._lat(), self._pitch()
+        lat, pitch = K.lat_pitch(self.form, self.y)
         if self.form == EULER:
             if abs(pitch) > p.euler_pitch_limit_rad or abs(lat) > p.euler_lat_limit_rad:
                 if p.algorithm == "euler":
@@ -256,78 +258,61 @@ class InsCore:
     # ------------------------------------------------------------------ stepping
     def set_inputs0(self, omega, f, h_aid):
         """Samples at the initial time (before the first step)."""
-        self.cur = (np.asarray(omega, float).copy(), np.asarray(f, float).copy(), float(h_aid))
-        self.prev = None
+        hs = self.hist
+        hs[:] = 0.0
+        hs[K.H_W0:K.H_W0 + 3], hs[K.H_F0:K.H_F0 + 3], hs[K.H_HA0] = omega, f, h_aid
 
     def step(self, t0, h_step, omega1, f1, dtheta, dv, h_aid1):
         """Integrate over [t0, t0 + h_step] given the samples at t0 + h_step and the increments.
 
         The master's time t0 (= k h, never a running sum) is taken as given.
         """
+        x = self._x
+        x[0:3], x[3:6], x[6:9], x[9:12], x[12] = omega1, f1, dtheta, dv, h_aid1
+        self.step_packed(t0, h_step, x)
+
+    def step_packed(self, t0, h_step, x):
+        """:meth:`step` with the inputs as one float64 array ``x`` (ins_kernels.N_IN):
+        omega_ib_b (3), f_b (3) at t0 + h_step, dtheta (3), dv (3) over the step, altitude aid."""
         p = self.p
-        t0 = float(t0)
-        omega1 = np.asarray(omega1, float)
-        f1 = np.asarray(f1, float)
-        w0, f0, ha0 = self.cur
-        missing_start = self.prev is None and not (np.any(w0) or np.any(f0))
-        if self.prev is not None and abs(self.prev[5] - h_step) <= 1e-12 * h_step:
-            wm, fm, ham, dthm, dvm, _ = self.prev
-            cw = reconstruct.rate_poly_quintic(dthm, dtheta, wm, w0, omega1, h_step)
-            cf = reconstruct.rate_poly_quintic(dvm, dv, fm, f0, f1, h_step)
-            ch = reconstruct.value_poly([ham], [ha0], [h_aid1], True)
-        elif missing_start:
-            # no samples were given at the start (a master that does not propagate connections
-            # during initialization): constant rates from the increments for this first step
-            z = np.zeros((4, 3))
-            cw = np.concatenate((np.asarray(dtheta, float)[None] / h_step, z))
-            cf = np.concatenate((np.asarray(dv, float)[None] / h_step, z))
-            ch = reconstruct.value_poly(None, [h_aid1], [h_aid1], False)
-        else:
-            cw = reconstruct.rate_poly_cubic(dtheta, w0, omega1, h_step)
-            cf = reconstruct.rate_poly_cubic(dv, f0, f1, h_step)
-            ch = reconstruct.value_poly(None, [ha0], [h_aid1], False)
-        coef = np.concatenate((cw, cf), axis=1)          # (5, 6)
-        ch = ch[:, 0]
+        t0, h_step = float(t0), float(h_step)
+        case = K.input_polys(self.hist, x, h_step, self._coef, self._ch)
         inv_h = 1.0 / h_step
         if self.mode == ALIGNMENT:
             self._set_alignment_phase(t0)
-        rhs_core = self._rhs_euler if self.form == EULER else self._rhs_quat
-
-        def rhs(t, y):
-            s = (t - t0) * inv_h
-            u = coef[4] * s + coef[3]
-            u = ((u * s + coef[2]) * s + coef[1]) * s + coef[0]
-            return rhs_core(y.tolist(), u.tolist(), ch[0] + s * (ch[1] + s * ch[2]))
-
         t1 = t0 + h_step
         if self.mode == ALIGNMENT and t0 < p.align_end_s < t1 - 1e-12:
-            y, self.h_try, n1 = dopri.integrate(rhs, t0, self.y, p.align_end_s, self.h_try, p.rtol,
-                                                self.atol_vec, p.max_step_s)
-            self.y, self.t = y, p.align_end_s
+            n = self._integrate(t0, p.align_end_s, t0, inv_h)
+            self.t = p.align_end_s
             self._enter_navigation()
-            rhs_core = self._rhs_euler if self.form == EULER else self._rhs_quat
-            y, self.h_try, n2 = dopri.integrate(rhs, p.align_end_s, self.y, t1, self.h_try, p.rtol,
-                                                self.atol_vec, p.max_step_s)
-            n = n1 + n2
+            n += self._integrate(p.align_end_s, t1, t0, inv_h)
         else:
-            y, self.h_try, n = dopri.integrate(rhs, t0, self.y, t1, self.h_try, p.rtol, self.atol_vec,
-                                               p.max_step_s)
-        self.y = y
+            n = self._integrate(t0, t1, t0, inv_h)
         self.t = t1
         self.substeps = n
-        if self.form == QUATERNION:
-            # keep both quaternions unit: the ODE preserves the norm, the integrator only to tolerance
-            self.y[0:4] /= math.sqrt(float(self.y[0:4] @ self.y[0:4]))
-            self.y[4:8] /= math.sqrt(float(self.y[4:8] @ self.y[4:8]))
-        # samples that were never given must not shape the next step's polynomials either
-        self.prev = None if missing_start else (w0, f0, ha0, np.asarray(dtheta, float).copy(),
-                                                 np.asarray(dv, float).copy(), h_step)
-        self.cur = (omega1.copy(), f1.copy(), float(h_aid1))
+        finite = K.finish_step(self.form, self.y)
+        K.push_history(self.hist, x, h_step, case)
         if self.mode == ALIGNMENT and self.t >= p.align_end_s - 1e-9:
             self._enter_navigation()
         self._update_flags()
-        if not np.all(np.isfinite(self.y)):
+        if not finite:
             raise FloatingPointError(f"INS state became non-finite at t = {self.t:.6f} s")
+
+    def _integrate(self, ta, tb, tp0, inv_h):
+        """Dormand-Prince from ta to tb (self.y in place) with the step's input polynomials."""
+        p, prm = self.p, self.prm
+        prm[K.P_ALIGN] = 1.0 if self.mode == ALIGNMENT else 0.0
+        prm[K.P_VFORM] = self.vertical_form
+        prm[K.P_KLEVEL], prm[K.P_KVEL], prm[K.P_KAZ] = self.k_level, self.k_vel, self.k_az
+        h_next, n = K.integrate(self.form, self.y, ta, tb, tp0, inv_h, self._coef, self._ch, self.h_try, p.rtol,
+                                self.atol_vec, p.max_step_s, dopri.MIN_STEP_S, prm, self._k, self._ytmp, self._u,
+                                self._fail)
+        if n < 0:
+            _, t, h_try, e = self._fail
+            raise dopri.StepSizeError(f"step size {h_try:.3g} s below the minimum {dopri.MIN_STEP_S:g} s "
+                                      f"at t = {t:.6f} s (error ratio {e:.3g})")
+        self.h_try = h_next
+        return n
 
     def _set_alignment_phase(self, t):
         """Levelling first, then gyrocompassing (docs/conventions.md, "Alignment").
@@ -360,171 +345,19 @@ class InsCore:
             self.mode = NAVIGATION
             self._event("navigation mode (alignment ended)")
 
-    # ------------------------------------------------------------------ right-hand sides
-    def _common(self, c, uc1, uc2, uc3, v1, v3, h, vu, u, h_aid, w_ic2, align):
-        """Shared part: relative body rate in c axes and velocity / vertical-channel derivatives.
-
-        ``c`` = C_b^c as 9 floats row-major, u = (omega_b x3, f_b x3), w_ic2 the trihedron's
-        absolute vertical rate. Returns (w1, w2, w3, dv1, dv3, dh, dvu, wic1, wic3).
-        """
-        p = self.p
-        r = p.earth_radius_m + h
-        # absolute rate of c: Earth rate + Schuler transport (+ levelling in alignment)
-        k = (1.0 + self.k_level) / r if align else 1.0 / r
-        wic1 = uc1 + k * v3
-        wic3 = uc3 - k * v1
-        wx, wy, wz, fx, fy, fz = u
-        w1 = c[0] * wx + c[1] * wy + c[2] * wz - wic1
-        w2 = c[3] * wx + c[4] * wy + c[5] * wz - w_ic2
-        w3 = c[6] * wx + c[7] * wy + c[8] * wz - wic3
-        f1 = c[0] * fx + c[1] * fy + c[2] * fz
-        f2 = c[3] * fx + c[4] * fy + c[5] * fz
-        f3 = c[6] * fx + c[7] * fy + c[8] * fz
-        # Coriolis + transport: (U + omega_ic) x v, with the Schuler part only (not the levelling)
-        o1 = uc1 + uc1 + v3 / r
-        o3 = uc3 + uc3 - v1 / r
-        o2 = uc2 + w_ic2
-        cx = o2 * v3 - o3 * vu
-        cy = o3 * v1 - o1 * v3
-        cz = o1 * vu - o2 * v1
-        # centrifugal -U x (U x r) = |U|^2 r - U (U . r) for r = (0, r, 0)
-        ud = uc2 * r
-        cen1 = -uc1 * ud
-        cen2 = (uc1 * uc1 + uc2 * uc2 + uc3 * uc3) * r - uc2 * ud
-        cen3 = -uc3 * ud
-        g = self.mu / (r * r)
-        dv1 = f1 - cx + cen1
-        dv3 = f3 - cz + cen3
-        dh_err = h_aid - h
-        dvu = f2 - cy + cen2 - g + self.k_h2 * dh_err
-        dh = vu + self.k_h1 * dh_err
-        if align:
-            dv1 -= self.k_vel * v1
-            dv3 -= self.k_vel * v3
-        return w1, w2, w3, dv1, dv3, dh, dvu, wic1, wic3
-
-    def _rhs_euler(self, y, u, h_aid):
-        p = self.p
-        psi, th, ga, phi, lam, kap, v1, v3, h, vu = y
-        sp, cp, st, ct = math.sin(psi), math.cos(psi), math.sin(th), math.cos(th)
-        sg, cg = math.sin(ga), math.cos(ga)
-        # C_b^c = R2(psi) R3(theta) R1(gamma)
-        c = (cp * ct, -cp * st * cg + sp * sg, cp * st * sg + sp * cg,
-             st, ct * cg, -ct * sg,
-             -sp * ct, sp * st * cg + cp * sg, -sp * st * sg + cp * cg)
-        U = p.earth_rate_radps
-        sphi, cphi = math.sin(phi), math.cos(phi)
-        sk, ck = math.sin(kap), math.cos(kap)
-        uc1, uc2, uc3 = U * cphi * ck, U * sphi, U * cphi * sk
-        align = self.mode == ALIGNMENT
-        r = p.earth_radius_m + h
-        if align:
-            vn, _ = _rot2(kap, v1, v3)
-            w_ic2 = uc2 + self.k_az * vn          # gyrocompassing: azimuth torque from the north channel
-        else:
-            w_ic2 = 0.0                          # free in azimuth
-        w1, w2, w3, dv1, dv3, dh, dvu, wic1, wic3 = self._common(c, uc1, uc2, uc3, v1, v3, h, vu, u, h_aid,
-                                                                  w_ic2, align)
-        dga = (w1 * cp - w3 * sp) / ct          # eq. (1)
-        dth = w1 * sp + w3 * cp
-        dpsi = w2 - dga * st
-        if align:
-            dphi = dlam = dkap = 0.0
-        else:
-            # correction rates in geographic axes: omega^k_zeta = -R2(kappa) omega_ic (horizontal)
-            wk1, wk3 = _rot2(kap, -wic1, -wic3)
-            dlam = -wk1 / cphi - U               # eq. (2)
-            dphi = wk3
-            dkap = wk1 * sphi / cphi             # eq. (4), first form (c free: omega_ic2 = 0)
-        return np.array((dpsi, dth, dga, dphi, dlam, dkap, dv1, dv3, dh, dvu))
-
-    def _rhs_quat(self, y, u, h_aid):
-        p = self.p
-        q0, q1, q2, q3, e0, e1, e2, e3, v1, v3, h, vu = y
-        c = (q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2 * (q1 * q2 - q0 * q3), 2 * (q1 * q3 + q0 * q2),
-             2 * (q1 * q2 + q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, 2 * (q2 * q3 - q0 * q1),
-             2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3)
-        U = p.earth_rate_radps
-        # Earth rate in c axes = U * (first row of C_c^X): X1 is the polar axis
-        uc1 = U * (e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3)
-        s = 2.0 * (e1 * e2 - e0 * e3)            # sin(phi), eq. (3)
-        uc2 = U * s
-        uc3 = U * 2.0 * (e1 * e3 + e0 * e2)
-        align = self.mode == ALIGNMENT
-        r = p.earth_radius_m + h
-        if align:
-            w_ic2 = uc2 + self.k_az * v1
-            w_nav2 = uc2
-        else:
-            cphi = math.sqrt(max(1.0 - s * s, 0.0))
-            if self.vertical_form == 2:
-                # eq. (4), polar form: omega^k_zeta2 = -U s - gain (v_zeta3 / R) s / sqrt(1 - s^2)
-                w_ic2 = U * s + (p.polar_veast_gain * v3 / r * s / cphi if p.polar_veast_gain else 0.0)
-            else:
-                # eq. (4), first form: omega^k_zeta2 = omega^k_zeta1 s / sqrt(1 - s^2)
-                w_ic2 = (uc1 + v3 / r) * s / cphi
-            w_nav2 = w_ic2
-        w1, w2, w3, dv1, dv3, dh, dvu, wic1, wic3 = self._common(c, uc1, uc2, uc3, v1, v3, h, vu, u, h_aid,
-                                                                  w_ic2, align)
-        wx, wy, wz = u[0], u[1], u[2]
-        # v' = 1/2 v (x) omega_ib^b - 1/2 omega_ic^c (x) v
-        a1, a2, a3 = c[0] * wx + c[1] * wy + c[2] * wz - w1, c[3] * wx + c[4] * wy + c[5] * wz - w2, \
-            c[6] * wx + c[7] * wy + c[8] * wz - w3
-        dq0 = 0.5 * (-q1 * wx - q2 * wy - q3 * wz + a1 * q1 + a2 * q2 + a3 * q3)
-        dq1 = 0.5 * (q0 * wx + q2 * wz - q3 * wy - a1 * q0 - a2 * q3 + a3 * q2)
-        dq2 = 0.5 * (q0 * wy - q1 * wz + q3 * wx - a2 * q0 - a3 * q1 + a1 * q3)
-        dq3 = 0.5 * (q0 * wz + q1 * wy - q2 * wx - a3 * q0 - a1 * q2 + a2 * q1)
-        # e' = 1/2 e (x) omega_ic^c ; in alignment the trihedron only follows the Earth (position held)
-        if align:
-            b1, b2, b3 = uc1, w_nav2, uc3
-        else:
-            b1, b2, b3 = wic1, w_nav2, wic3
-        de0 = 0.5 * (-e1 * b1 - e2 * b2 - e3 * b3)
-        de1 = 0.5 * (e0 * b1 + e2 * b3 - e3 * b2)
-        de2 = 0.5 * (e0 * b2 - e1 * b3 + e3 * b1)
-        de3 = 0.5 * (e0 * b3 + e1 * b2 - e2 * b1)
-        return np.array((dq0, dq1, dq2, dq3, de0, de1, de2, de3, dv1, dv3, dh, dvu))
-
     # ------------------------------------------------------------------ outputs
+    def outputs_array(self):
+        """Navigation solution at self.t as a float64 array (ins_kernels.N_OUT: lat, lon, alt,
+        r_e (3), v_e (3), v_north, v_up, v_east, q_be (4), psi, theta, gamma, psi_free); the
+        array is reused by the next call."""
+        K.outputs(self.form, self.y, self.t, self.prm, self._out)
+        return self._out
+
     def outputs(self):
-        """Navigation solution at self.t as a dict (names as the Ins FMU outputs); scalar maths."""
-        p = self.p
-        t = self.t
-        U = p.earth_rate_radps
-        y = self.y.tolist()
-        if self.form == EULER:
-            psi_c, th, ga, phi, lam, kap, v1, v3, h, vu = y
-            q_bc = euler_krylov_to_q_s(psi_c, th, ga)
-            q_ce = qmul_s(_q_ne_s(phi, lam), qaxis_s(2, kap))
-            psi_free = psi_c
-        else:
-            q_bc = tuple(y[0:4])
-            q_ce = qmul_s(qmul_s(qaxis_s(3, -U * t), _Q_X0_E), tuple(y[4:8]))
-            v1, v3, h, vu = y[8:12]
-            psi_free = euler_krylov_s(q_bc)[0]
-        c = dcm_s(q_ce)
-        r = p.earth_radius_m + h
-        r_e = (r * c[1], r * c[4], r * c[7])
-        v_e = (c[0] * v1 + c[1] * vu + c[2] * v3, c[3] * v1 + c[4] * vu + c[5] * v3,
-               c[6] * v1 + c[7] * vu + c[8] * v3)
-        lat = math.atan2(r_e[2], math.hypot(r_e[0], r_e[1]))
-        lon = math.atan2(r_e[1], r_e[0])
-        q_be = qmul_s(q_ce, q_bc)
-        q_ne = _q_ne_s(lat, lon)
-        psi, th, ga = euler_krylov_s(qmul_s(qconj_s(q_ne), q_be))
-        n = dcm_s(q_ne)
-        v_n = (n[0] * v_e[0] + n[3] * v_e[1] + n[6] * v_e[2], n[1] * v_e[0] + n[4] * v_e[1] + n[7] * v_e[2],
-               n[2] * v_e[0] + n[5] * v_e[1] + n[8] * v_e[2])
-        return {"lat_rad": lat, "lon_rad": lon, "alt_m": h, "r_e": np.array(r_e), "v_e": np.array(v_e),
-                "v_north_mps": v_n[0], "v_up_mps": v_n[1], "v_east_mps": v_n[2],
-                "q_be": np.array(q_be), "psi_rad": psi, "theta_rad": th, "gamma_rad": ga,
-                "psi_free_rad": psi_free, "algorithm_active": self.form, "mode": self.mode,
+        """Navigation solution at self.t as a dict (names as the Ins FMU outputs)."""
+        o = self.outputs_array().tolist()
+        return {"lat_rad": o[0], "lon_rad": o[1], "alt_m": o[2], "r_e": np.array(o[3:6]), "v_e": np.array(o[6:9]),
+                "v_north_mps": o[9], "v_up_mps": o[10], "v_east_mps": o[11],
+                "q_be": np.array(o[12:16]), "psi_rad": o[16], "theta_rad": o[17], "gamma_rad": o[18],
+                "psi_free_rad": o[19], "algorithm_active": self.form, "mode": self.mode,
                 "vertical_form": self.vertical_form, "status": self.status, "substeps": self.substeps}
-
-
-_Q_X0_E = tuple(earth.Q_X0_E.tolist())
-
-
-def _q_ne_s(lat, lon):
-    """Scalar :func:`sins_core.earth.q_n_e`."""
-    return qmul_s(qmul_s(qaxis_s(3, lon), qaxis_s(2, -lat)), _Q_X0_E)

@@ -16,6 +16,8 @@ import math
 
 import numpy as np
 
+from .jit import njit
+
 
 def quat_mul(p, q):
     """Hamilton product p*q (``C(p*q) = C(p) C(q)``); inputs (..., 4)."""
@@ -157,7 +159,9 @@ def rotvec_to_quat(phi):
 
 
 # ---- scalar versions for the per-step kernels (tuples of floats; no array overhead) ----------
+# compiled with numba where available (sins_core.jit), so the INS kernels can call them
 
+@njit
 def qmul_s(p, q):
     """Hamilton product of two 4-tuples."""
     p0, p1, p2, p3 = p
@@ -166,16 +170,19 @@ def qmul_s(p, q):
             p0 * q2 - p1 * q3 + p2 * q0 + p3 * q1, p0 * q3 + p1 * q2 - p2 * q1 + p3 * q0)
 
 
+@njit
 def qaxis_s(axis, angle):
     """Quaternion 4-tuple of a rotation about coordinate axis 1, 2 or 3."""
     c, s = math.cos(0.5 * angle), math.sin(0.5 * angle)
     return (c, s, 0.0, 0.0) if axis == 1 else (c, 0.0, s, 0.0) if axis == 2 else (c, 0.0, 0.0, s)
 
 
+@njit
 def qconj_s(q):
     return (q[0], -q[1], -q[2], -q[3])
 
 
+@njit
 def dcm_s(q):
     """Rotation matrix of a 4-tuple as a row-major 9-tuple."""
     q0, q1, q2, q3 = q
@@ -184,6 +191,7 @@ def dcm_s(q):
             2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3)
 
 
+@njit
 def euler_krylov_s(v):
     """(psi, theta, gamma) of a 4-tuple: eq. (3), same rules as :func:`quat_to_euler_krylov`."""
     v0, v1, v2, v3 = v
@@ -195,5 +203,6 @@ def euler_krylov_s(v):
             math.atan2(2.0 * (v0 * v1 - v2 * v3), v0 * v0 + v2 * v2 - v1 * v1 - v3 * v3))
 
 
+@njit
 def euler_krylov_to_q_s(psi, theta, gamma):
     return qmul_s(qmul_s(qaxis_s(2, psi), qaxis_s(3, theta)), qaxis_s(1, gamma))
