@@ -76,6 +76,8 @@ def _parser() -> argparse.ArgumentParser:
     from .budget_cli import add_parser as add_budget_parser
     add_allan_parser(sub)
     add_budget_parser(sub)
+    from .batch import add_parser as add_batch_parser
+    add_batch_parser(sub)
     return p
 
 
@@ -135,6 +137,9 @@ def main(argv=None) -> int:
         if args.command == "budget":
             from .budget_cli import main_budget
             return main_budget(args)
+        if args.command == "batch":
+            from .batch import main_batch
+            return main_batch(args)
         if args.command == "allan":
             from .allan_cli import main_allan
             return main_allan(args)
