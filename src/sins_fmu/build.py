@@ -30,6 +30,7 @@ SLAVES = {
     "Trajectory": SRC / "trajectory_fmu" / "trajectory_slave.py",
     "Imu": SRC / "imu_fmu" / "imu_slave.py",
     "Ins": SRC / "ins_fmu" / "ins_slave.py",
+    "ImuPlayback": SRC / "imu_fmu" / "playback_slave.py",  # recorded data in place of Imu
 }
 PACKAGES = (SRC / "sins_core", SRC / "fmu_adapter")
 

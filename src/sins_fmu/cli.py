@@ -60,6 +60,17 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
 
+    rc = sub.add_parser("record", help="run Trajectory and Imu of a scenario and write the IMU "
+                        "outputs and the truth as a playback record (docs/playback.md)")
+    rc.add_argument("ssp", type=Path, help="scenario SSP archive, e.g. ssp/loop.ssp")
+    rc.add_argument("--out", type=Path, required=True, metavar="F",
+                    help="record file (.csv or .npz); the Ins parameters go to F's stem + .ins.ssv")
+    rc.add_argument("--ssv", action="extend", nargs="+", default=[], metavar="FILE", type=Path)
+    rc.add_argument("--set", action="extend", nargs="+", default=[], metavar="C.p=v", dest="sets")
+    rc.add_argument("--stop-time", type=float, default=None, metavar="T")
+    rc.add_argument("--step", type=float, default=None, metavar="H")
+    rc.add_argument("--no-progress", action="store_true")
+
     m = sub.add_parser("montecarlo", help="Monte Carlo over IMU seeds and initial alignment errors")
     m.add_argument("ssp", type=Path, help="SSP archive, e.g. ssp/pole_crossing.ssp")
     m.add_argument("--seeds", type=int, default=20, metavar="N", help="seeds 1..N (default 20)")
@@ -109,12 +120,31 @@ def _fmt(x) -> str:
     return "n/a" if x is None else f"{x:.6g}"
 
 
+def _record(args) -> int:
+    from .record import record
+
+    s = record(args.ssp, args.out, ssv=args.ssv, sets=args.sets, stop_time=args.stop_time,
+               step_s=args.step, progress=not args.no_progress)
+    print(f"{s['scenario']}: {s['rows']} rows of {s['step_s']} s to {s['stop_time_s']} s -> "
+          f"{s['record']} (Ins parameters: {s['ins_ssv']})")
+    return EXIT_OK
+
+
 def _run(args) -> int:
     from .master import run
+    from .record import playback_parameters, playback_run
 
-    summary = run(args.ssp, ssv=args.ssv, sets=args.sets, stop_time=args.stop_time,
-                  out_dir=args.out, output_interval_s=args.output_interval, step_s=args.step,
-                  progress=not args.no_progress, plots=not args.no_plots)
+    pb = playback_parameters(args.ssp, args.ssv, args.sets) if args.ssp.is_file() else None
+    if pb is not None:  # ImuPlayback in the system: stop time from the record, truth errors
+        summary = playback_run(args.ssp, pb, ssv=args.ssv, sets=args.sets,
+                               stop_time=args.stop_time, out_dir=args.out,
+                               output_interval_s=args.output_interval, step_s=args.step,
+                               progress=not args.no_progress, plots=not args.no_plots)
+        print(f"playback: {summary['playback']}")
+    else:
+        summary = run(args.ssp, ssv=args.ssv, sets=args.sets, stop_time=args.stop_time,
+                      out_dir=args.out, output_interval_s=args.output_interval, step_s=args.step,
+                      progress=not args.no_progress, plots=not args.no_plots)
     out = args.out if args.out is not None else Path("results") / summary["scenario"]
     print(f"{summary['scenario']}: {summary['steps']} steps of {summary['step_s']} s to "
           f"{summary['stop_time_s']} s in {summary['wall_s']:.1f} s wall -> {out}")
@@ -132,6 +162,8 @@ def main(argv=None) -> int:
     try:
         if args.command == "build":
             return _build(args)
+        if args.command == "record":
+            return _record(args)
         if args.command == "montecarlo":
             return _montecarlo(args)
         if args.command == "budget":

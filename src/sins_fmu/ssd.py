@@ -58,6 +58,16 @@ def system_connections() -> list[Connection]:
     return cons
 
 
+def playback_connections(playback: str = "ImuPlayback") -> list[Connection]:
+    """The playback system (docs/playback.md): ``system_connections()`` with the component Imu
+    replaced by ImuPlayback (same connector names) and without the Trajectory: the recorded
+    signals feed the Ins, the altitude aid comes from the playback's ``alt_aid_m``."""
+    cons = [Connection(playback, c.start_connector, c.end_element, c.end_connector)
+            for c in system_connections() if c.start_element == "Imu"]
+    cons.append(Connection(playback, "alt_aid_m", "Ins", "alt_aid_m"))
+    return cons
+
+
 def check_connections(connections: Iterable[Connection], variables: Mapping[str, Mapping],
                       what: str = "system") -> None:
     """Every connection must go from an existing output to an existing input of equal type,
@@ -100,9 +110,13 @@ def make_ssd(name: str, fmus: Mapping[str, object], connections: Iterable[Connec
     bindings          ``{component: [ssv source URI, ...]}`` (e.g. ``resources/x.ssv``)
     bound_parameters  ``{component: [parameter names]}``: typed ``kind="parameter"`` connectors
     """
+    default_system = connections is None
     connections = list(system_connections() if connections is None else connections)
     bindings = dict(bindings or {})
     bound_parameters = {k: list(v) for k, v in (bound_parameters or {}).items()}
+    if default_system:  # only the default system's components (not e.g. an ImuPlayback FMU)
+        used = {e for c in connections for e in (c.start_element, c.end_element)}
+        fmus = {c: f for c, f in fmus.items() if c in used or c in bindings or c in bound_parameters}
     mds = {c: (read_md(f) if isinstance(f, (str, os.PathLike)) else f) for c, f in fmus.items()}
     variables = {c: model_variables(md) for c, md in mds.items()}
     check_connections(connections, variables, what=f"SSD {name!r}")

@@ -51,8 +51,8 @@ from .modeldesc import (SETTABLE_CAUSALITIES, model_variables, read_md,  # noqa:
                         variable_type, variable_unit)
 from .ssd import (DEFAULT_STEP_S, FMU_MIME, SSD_FILE, SSV_MIME, SYSTEM_NAME,  # noqa: F401
                   Binding, Component, Connection, Connector, SystemStructure,
-                  check_connections, make_ssd, read_system_structure, system_connections,
-                  validate_ssd, write_ssd)
+                  check_connections, make_ssd, playback_connections, read_system_structure,
+                  system_connections, validate_ssd, write_ssd)
 from .sspxml import (NS, OSP_ANNOTATION_TYPE, OSP_NS, base_unit_of, parse_unit,  # noqa: F401
                      schema_dir)
 from .ssv import (TYPES, Parameter, coerce_value, format_value, make_ssv,  # noqa: F401
@@ -73,6 +73,7 @@ __all__ = [
 
 
 COMPONENTS = ("Trajectory", "Imu", "Ins")  # dependency order of the system
+PLAYBACK_COMPONENTS = ("ImuPlayback", "Ins")  # the playback system (docs/playback.md)
 DEFAULT_STOP_TIME_S = 14000.0
 
 
@@ -87,10 +88,10 @@ def _build_fmus(root: Path, force: bool) -> dict[str, Path]:
 
     result = build_fmus(dest=root / "fmus", force=force)
     fmus = {str(k): Path(v) for k, v in dict(result).items()}
-    for comp in COMPONENTS:
+    for comp in COMPONENTS + PLAYBACK_COMPONENTS:
         if comp not in fmus or not fmus[comp].is_file():
             raise SspError(f"build_fmus did not produce {root / 'fmus' / (comp + '.fmu')}")
-    return {c: fmus[c] for c in COMPONENTS}
+    return {c: fmus[c] for c in COMPONENTS + PLAYBACK_COMPONENTS[:1]}
 
 
 def build_all(root=None, force: bool = False, scenarios: Mapping | None = None,
@@ -119,6 +120,7 @@ def build_all(root=None, force: bool = False, scenarios: Mapping | None = None,
     stop_times = dict(stop_times or {})
     step = DEFAULT_STEP_S if step is None else float(step)
     fmus = {c: Path(p) for c, p in fmus.items()} if fmus is not None else _build_fmus(root, force)
+    playback_fmu = fmus.pop(PLAYBACK_COMPONENTS[0], None)  # not part of the scenario systems
     mds = {c: read_md(p) for c, p in fmus.items()}
     flat = {f"{c}.{n}": v for c, md in mds.items() for n, v in model_variables(md).items()}
 
@@ -145,4 +147,38 @@ def build_all(root=None, force: bool = False, scenarios: Mapping | None = None,
             archives[scen] = build_ssp(ssp_dir / f"{scen}.ssp", fmus, files,
                                        stop_time=stop_times.get(scen, DEFAULT_STOP_TIME_S),
                                        step=step, name=scen)
+    if playback_fmu is not None:
+        pfmus = {PLAYBACK_COMPONENTS[0]: playback_fmu, "Ins": fmus["Ins"]}
+        sources.append(write_ssd(ssp_dir / "playback.ssd", pfmus, name="playback",
+                                 connections=playback_connections(), stop_time=None,
+                                 step_size=step))
+        archives["playback"] = build_ssp(ssp_dir / "playback.ssp", pfmus, {}, stop_time=None,
+                                         step=step, name="playback",
+                                         connections=playback_connections())
+        fmus = {**fmus, PLAYBACK_COMPONENTS[0]: playback_fmu}
     return {"fmus": fmus, "sources": sources, "archives": archives}
+
+
+def add_resources(ssp_path, files) -> Path:
+    """Copy ``files`` into the SSP archive ``ssp_path`` as ``resources/<name>`` (e.g. a record
+    for ImuPlayback.file = resources/<name>), rewriting the archive atomically and validating it."""
+    import zipfile
+
+    from .archive import _add_file
+    from .fileio import atomic_path
+
+    ssp_path = Path(ssp_path)
+    with zipfile.ZipFile(ssp_path) as src:
+        entries = [(i, src.read(i.filename)) for i in src.infolist()]
+    names = {i.filename for i, _ in entries}
+    with atomic_path(ssp_path) as tmp:
+        with zipfile.ZipFile(tmp, "w") as zf:
+            for info, data in entries:
+                zf.writestr(info, data)
+            for f in files:
+                arc = f"resources/{Path(f).name}"
+                if arc in names:
+                    raise SspError(f"{ssp_path}: already holds {arc}")
+                _add_file(zf, arc, Path(f).read_bytes(), True)
+        validate_ssd(tmp)
+    return ssp_path

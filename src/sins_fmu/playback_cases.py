@@ -1,0 +1,275 @@
+"""The two real records of ``../shared/data/psins`` replayed through ``ssp/playback.ssp``.
+
+``python -m sins_fmu.playback_cases ssv [--data DIR]``   writes ``ssp/lasergyro_playback.ssv``,
+    ``ssp/mems_playback.ssv`` and ``ssp/mems_playback_bias.ssv`` (Ins initial conditions and
+    ImuPlayback settings, derived from the files' headers / reference as documented below);
+``python -m sins_fmu.playback_cases plots [--data DIR] [--results DIR]``  redraws
+    ``docs/img/playback_lasergyro.png`` and ``docs/img/playback_mems.png`` from the results of
+    the ``sins-fmu run`` commands in docs/playback.md.
+
+PSINS conventions (data README): navigation frame east-north-up, body x right, y forward, z up,
+``Cnb = Rz(yaw) Rx(pitch) Ry(roll)`` (PSINS ``a2mat``), yaw counter-clockwise from north. Ours:
+n = (north, up, east), b = (forward, up, right), Euler-Krylov angles (docs/conventions.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+DATA = ROOT.parent / "shared" / "data" / "psins"
+R_SPHERE = 6371000.0
+U = 7.292115e-5
+
+# ENU -> (N, U, E) and PSINS body (R, F, U) -> ours (F, U, R)
+P_NAV = np.array([[0, 1, 0], [0, 0, 1], [1, 0, 0]], float)
+P_BODY = P_NAV  # the same cyclic permutation (y, z, x)
+
+
+def psins_cnb(pitch, roll, yaw):
+    """PSINS a2mat: body (x right, y forward, z up) -> ENU."""
+    si, sj, sk = math.sin(pitch), math.sin(roll), math.sin(yaw)
+    ci, cj, ck = math.cos(pitch), math.cos(roll), math.cos(yaw)
+    return np.array([[cj * ck - si * sj * sk, -ci * sk, sj * ck + si * cj * sk],
+                     [cj * sk + si * sj * ck, ci * ck, sj * sk - si * cj * ck],
+                     [-ci * sj, si, ci * cj]])
+
+
+def psins_to_euler_krylov(pitch, roll, yaw):
+    """(psi, theta, gamma) of ours for a PSINS attitude (radians)."""
+    from sins_core.rotations import dcm_to_euler_krylov
+
+    c = P_NAV @ psins_cnb(pitch, roll, yaw) @ P_BODY.T
+    return tuple(float(x) for x in dcm_to_euler_krylov(c))
+
+
+def gravitation_for(f_mps2, lat_rad, alt_m):
+    """g0 (gravitation at the sphere's surface) that balances a measured |f| at rest."""
+    return (f_mps2 + U * U * (R_SPHERE + alt_m) * math.cos(lat_rad) ** 2) * ((R_SPHERE + alt_m) / R_SPHERE) ** 2
+
+
+def lasergyro_parameters(data=DATA, psi0_deg=None) -> dict:
+    """Alignment on 600-980 s of the record (quiet, before the 990 s rocking), then navigation
+    to the end; position, height and coarse yaw from the header; g0 from the mean |f|."""
+    from sins_core import records
+
+    path = Path(data) / "lasergyro.imu"
+    rec = records.read_psins(path)
+    m = rec.meta
+    lat, lon, h = math.radians(m["lat0_deg"]), math.radians(m["lon0_deg"]), m["h0_m"]
+    sel = (rec.t > 600.0) & (rec.t <= 980.0)
+    f = float(np.linalg.norm(rec.incr[sel, 3:].sum(0)) / 380.0)
+    yaw = m["yaw0_deg"] if psi0_deg is None else psi0_deg
+    return {"ImuPlayback.file": str(path), "ImuPlayback.time_offset_s": 600.0,
+            "ImuPlayback.alt_aid": "parameter", "ImuPlayback.alt_aid_value_m": float(h),
+            "Ins.lat0_rad": lat, "Ins.lon0_rad": lon, "Ins.alt0_m": float(h),
+            "Ins.g0_mps2": gravitation_for(f, lat, h), "Ins.psi0_rad": math.radians(yaw),
+            "Ins.theta0_rad": 0.0, "Ins.gamma0_rad": 0.0, "Ins.align_end_s": 380.0}
+
+
+def mems_parameters(data=DATA, bias: bool = False, mount: float = 0.0) -> dict:
+    """Navigation from the FOG reference at its first sample (t = 0.1 s -> simulation time 0):
+    position, velocity, attitude; altitude aid from the reference height (record column).
+    ``bias``: subtract the published eb0, db0; ``mount``: +1 / -1 applies +-mu0 as the mounting
+    rotation (0: none)."""
+    from scipy.io import loadmat
+
+    path = Path(data) / "transfer_align_fog_mems.mat"
+    mat = loadmat(str(path))
+    ref = np.asarray(mat["fogavp"], float)
+    pitch, roll, yaw, ve, vn, vu, lat, lon, h, t = ref[0]
+    psi, theta, gamma = psins_to_euler_krylov(pitch, roll, yaw)
+    mimu = np.asarray(mat["mimu"], float)
+    f = float(np.mean(np.linalg.norm(mimu[:, 3:6], axis=1)) / 0.01)
+    d = {"ImuPlayback.file": str(path), "ImuPlayback.time_offset_s": float(t),
+         "ImuPlayback.alt_aid": "record",
+         "Ins.lat0_rad": float(lat), "Ins.lon0_rad": float(lon), "Ins.alt0_m": float(h),
+         "Ins.g0_mps2": gravitation_for(9.7966, float(lat), float(h)),
+         "Ins.psi0_rad": psi, "Ins.theta0_rad": theta, "Ins.gamma0_rad": gamma,
+         "Ins.v_north0_mps": float(vn), "Ins.v_east0_mps": float(ve), "Ins.v_up0_mps": float(vu),
+         "Ins.align_end_s": 0.0}
+    del f
+    if bias:
+        eb, db = np.asarray(mat["eb0"], float).ravel(), np.asarray(mat["db0"], float).ravel()
+        for i, a in enumerate("xyz"):
+            d[f"ImuPlayback.gyro_bias_{a}_radps"] = float(eb[i])
+            d[f"ImuPlayback.accel_bias_{a}_mps2"] = float(db[i])
+    if mount:
+        mu = np.asarray(mat["mu0"], float).ravel()
+        for a, v in zip("xyz", (mu[1], mu[2], mu[0])):  # PSINS (x, y, z) -> ours (y, z, x)
+            d[f"ImuPlayback.mount_{a}_rad"] = float(mount * v)
+    return d
+
+
+def write_ssvs(ssp_dir=ROOT / "ssp", data=DATA) -> list:
+    from .ssv import write_ssv
+
+    ssp_dir = Path(ssp_dir)
+    out = []
+    for name, params in (("lasergyro_playback", lasergyro_parameters(data)),
+                         ("mems_playback", mems_parameters(data)),
+                         ("mems_playback_bias", mems_parameters(data, bias=True))):
+        params = dict(params)
+        params.pop("ImuPlayback.file")  # given on the command line (--set ImuPlayback.file=...)
+        out.append(write_ssv(ssp_dir / f"{name}.ssv", params, name=name))
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# figures
+
+
+def _load(d):
+    from .results import load_result
+
+    return load_result(Path(d) / "result.csv")
+
+
+def plot_lasergyro(runs: dict, out_png, align_end_s=380.0, header_yaw_deg=-90.6):
+    """runs: {label: result dir} (alignment from different initial headings)."""
+    from .plots import _pyplot
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(2, 2, figsize=(12, 8.5))
+    for label, d in runs.items():
+        r = _load(d)
+        t = np.asarray(r["time"], float)
+        lat, lon = np.asarray(r["Ins.lat_rad"]), np.asarray(r["Ins.lon_rad"])
+        north = (lat - lat[0]) * (R_SPHERE + 380.0)
+        east = (lon - lon[0]) * (R_SPHERE + 380.0) * np.cos(lat[0])
+        ax[0, 0].plot(t, np.degrees(r["Ins.psi_rad"]), label=label)
+        ax[0, 1].plot(t, np.degrees(r["Ins.theta_rad"]), label=f"pitch, {label}")
+        ax[0, 1].plot(t, np.degrees(r["Ins.gamma_rad"]), ls="--", label=f"roll, {label}")
+        nav = t >= align_end_s
+        ax[1, 0].plot(t[nav], north[nav], label=f"north, {label}")
+        ax[1, 0].plot(t[nav], east[nav], ls="--", label=f"east, {label}")
+        ax[1, 1].plot(t[nav], r["Ins.v_north_mps"][nav], label=f"v north, {label}")
+        ax[1, 1].plot(t[nav], r["Ins.v_east_mps"][nav], ls="--", label=f"v east, {label}")
+    ax[0, 0].axhline(header_yaw_deg, color="k", lw=0.7, ls=":", label=f"header yaw0 {header_yaw_deg}")
+    ax[0, 0].set_ylim(header_yaw_deg - 1.5, header_yaw_deg + 11)
+    ax[0, 0].set_ylabel("heading psi (deg, ccw from north)")
+    ax[0, 1].set_ylabel("pitch / roll (deg)")
+    ax[1, 0].set_ylabel("position drift (m)")
+    ax[1, 1].set_ylabel("velocity drift (m/s)")
+    for a in ax.ravel():
+        a.axvline(align_end_s, color="0.5", lw=0.8)
+        a.grid(True, alpha=0.3)
+        a.set_xlabel("simulation time (s) = record time - 600 s")
+        a.legend(fontsize=7)
+    fig.suptitle("Laser-gyro record (parked, 34.246 deg N): alignment 0-380 s "
+                 "(levelling 100 s, gyrocompass), then free navigation")
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=100)
+    plt.close(fig)
+    return Path(out_png)
+
+
+def mems_reference(data=DATA):
+    """The FOG reference in our conventions: t (simulation time), psi, theta, gamma, v_n, v_e,
+    v_u, north, east (m from the start, sphere radius)."""
+    from sins_core.records import read_psins_reference
+
+    ref = read_psins_reference(Path(data) / "transfer_align_fog_mems.mat")
+    att = np.array([psins_to_euler_krylov(p, r, y) for p, r, y in zip(ref["pitch"], ref["roll"], ref["yaw"])])
+    lat, lon = ref["lat"], ref["lon"]
+    return {"t": ref["t"] - ref["t"][0], "psi": att[:, 0], "theta": att[:, 1], "gamma": att[:, 2],
+            "v_n": ref["vn"], "v_e": ref["ve"], "v_u": ref["vu"],
+            "north": (lat - lat[0]) * (R_SPHERE + ref["h"][0]),
+            "east": (lon - lon[0]) * (R_SPHERE + ref["h"][0]) * np.cos(lat[0]),
+            "lat": lat, "lon": lon, "h": ref["h"]}
+
+
+def mems_errors(result_dir, data=DATA) -> dict:
+    """INS minus reference at the reference times (10 Hz): attitude (deg), velocity (m/s),
+    position (m)."""
+    ref = mems_reference(data)
+    r = _load(result_dir)
+    t = np.asarray(r["time"], float)
+    lat0, lon0 = ref["lat"][0], ref["lon"][0]
+    rr = R_SPHERE + ref["h"][0]
+    keep = ref["t"] <= t[-1] + 1e-9
+    tt = ref["t"][keep]
+
+    def at(name):
+        return np.interp(tt, t, np.asarray(r[f"Ins.{name}"], float))
+
+    wrap = lambda a: (a + math.pi) % (2 * math.pi) - math.pi  # noqa: E731
+    e = {"t": tt,
+         "heading_deg": np.degrees(wrap(at("psi_rad") - ref["psi"][keep])),
+         "pitch_deg": np.degrees(at("theta_rad") - ref["theta"][keep]),
+         "roll_deg": np.degrees(at("gamma_rad") - ref["gamma"][keep]),
+         "v_north_mps": at("v_north_mps") - ref["v_n"][keep],
+         "v_east_mps": at("v_east_mps") - ref["v_e"][keep],
+         "north_m": (at("lat_rad") - lat0) * rr - ref["north"][keep],
+         "east_m": (at("lon_rad") - lon0) * rr * math.cos(lat0) - ref["east"][keep]}
+    e["horizontal_m"] = np.hypot(e["north_m"], e["east_m"])
+    return e
+
+
+def plot_mems(runs: dict, out_png, data=DATA):
+    from .plots import _pyplot
+
+    plt = _pyplot()
+    ref = mems_reference(data)
+    fig, ax = plt.subplots(2, 3, figsize=(15, 8.5))
+    ax[0, 0].plot(ref["east"], ref["north"], "k", lw=2.5, alpha=0.4, label="FOG reference")
+    for k, (q, lab) in enumerate((("psi", "heading psi"), ("theta", "pitch"), ("gamma", "roll"))):
+        ax[1, k].plot(ref["t"], np.degrees(ref[q]), "k", lw=2.5, alpha=0.4, label="FOG reference")
+        ax[1, k].set_ylabel(f"{lab} (deg)")
+    ax[0, 1].plot(ref["t"], ref["v_n"], "k", lw=2.5, alpha=0.4, label="reference v north")
+    ax[0, 1].plot(ref["t"], ref["v_e"], "0.5", lw=2.5, alpha=0.4, label="reference v east")
+    for label, d in runs.items():
+        r = _load(d)
+        t = np.asarray(r["time"], float)
+        lat, lon = np.asarray(r["Ins.lat_rad"]), np.asarray(r["Ins.lon_rad"])
+        rr = R_SPHERE + ref["h"][0]
+        ax[0, 0].plot((lon - ref["lon"][0]) * rr * math.cos(ref["lat"][0]),
+                      (lat - ref["lat"][0]) * rr, label=label)
+        ax[0, 1].plot(t, r["Ins.v_north_mps"], label=f"v north, {label}")
+        ax[0, 1].plot(t, r["Ins.v_east_mps"], ls="--", label=f"v east, {label}")
+        e = mems_errors(d, data)
+        ax[0, 2].semilogy(e["t"], np.maximum(e["horizontal_m"], 1e-3), label=label)
+        for k, q in enumerate(("psi_rad", "theta_rad", "gamma_rad")):
+            ax[1, k].plot(t, np.degrees(r[f"Ins.{q}"]), label=label)
+    ax[0, 0].set_xlabel("east (m)")
+    ax[0, 0].set_ylabel("north (m)")
+    ax[0, 0].set_title("track")
+    ax[0, 1].set_ylabel("velocity (m/s)")
+    ax[0, 2].set_ylabel("horizontal position error vs reference (m)")
+    for a in ax.ravel():
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=7)
+        if a is not ax[0, 0]:
+            a.set_xlabel("time (s) from the first reference sample")
+    fig.suptitle("MEMS record (moving car), INS started in navigation from the FOG reference")
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=100)
+    plt.close(fig)
+    return Path(out_png)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m sins_fmu.playback_cases")
+    p.add_argument("what", choices=("ssv", "plots"))
+    p.add_argument("--data", type=Path, default=DATA)
+    p.add_argument("--results", type=Path, default=Path("results"))
+    a = p.parse_args(argv)
+    if a.what == "ssv":
+        for f in write_ssvs(data=a.data):
+            print(f)
+        return 0
+    img = ROOT / "docs" / "img"
+    print(plot_lasergyro({"psi0 = header -90.6 deg": a.results / "lasergyro",
+                          "psi0 = -80.6 deg": a.results / "lasergyro_psi10"},
+                         img / "playback_lasergyro.png"))
+    print(plot_mems({"raw": a.results / "mems", "bias removed": a.results / "mems_bias"},
+                    img / "playback_mems.png", a.data))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

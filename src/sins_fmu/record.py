@@ -1,0 +1,324 @@
+"""Recorder and playback runs (docs/playback.md).
+
+``record(ssp, out)``   runs the Trajectory and Imu FMUs of a scenario SSP (no Ins) with the
+                       fmpy-based master's initialization and stepping, and writes the Imu's outputs
+                       at every communication point -- the samples and the increments -- with the
+                       truth (every Trajectory output, ``truth_*`` columns) and the altitude aid the
+                       Ins would have received (``alt_aid`` column), in the playback format (``.csv``
+                       or ``.npz`` by extension). Beside it, ``<out stem>.ins.ssv`` holds the
+                       scenario's effective Ins parameters, so that
+                       ``sins-fmu run ssp/playback.ssp --ssv <stem>.ins.ssv --set ImuPlayback.file=<out>``
+                       reproduces the live run's navigation (bit-identical at the same step).
+``playback_run(...)``  ``sins-fmu run`` of a system with an ImuPlayback component: the stop time
+                       defaults to the end of the record, and where the record carries truth the
+                       ``err_*`` columns, summary errors and error plots are added as for the
+                       scenarios (computed by ``sins_core.errors`` after the run); otherwise a
+                       navigation plot.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from .errors import InputError, SimulationError
+
+PLAYBACK = "ImuPlayback"
+IMU, TRUTH, INS = "Imu", "Trajectory", "Ins"
+IMU_OUTPUTS = ([f"omega_ib_b_{a}_radps" for a in "xyz"] + [f"f_b_{a}_mps2" for a in "xyz"]
+               + [f"dtheta_{a}_rad" for a in "xyz"] + [f"dv_{a}_mps" for a in "xyz"])
+GRID_PARAMETERS = ("lat0_rad", "lon0_rad", "azimuth0_rad")
+
+
+def _getter(inst, variables, names):
+    fmu = inst.fmu
+    vrs = (ctypes.c_uint * len(names))(*[variables[n].valueReference for n in names])
+    buf = (ctypes.c_double * len(names))()
+    n = len(names)
+
+    def get():
+        fmu.fmi2GetReal(fmu.component, vrs, n, buf)
+        return buf[:]
+    return get
+
+
+def record(ssp_path, out, ssv: Iterable = (), sets: Iterable[str] = (), stop_time=None,
+           step_s=None, progress: bool = False) -> dict:
+    """Record a scenario's IMU outputs and truth (module docstring); returns a small summary."""
+    from . import fmulog, master
+    from . import parameters as params_mod
+    from .ssv import write_ssv
+    from sins_core import records
+
+    out = Path(out)
+    if out.suffix.lower() not in (".csv", ".npz"):
+        raise InputError(f"--out {out}: the record must end in .csv or .npz")
+    master.import_errors_module()
+    setup = master.prepare(ssp_path, ssv=ssv, sets=sets, stop_time=stop_time, step_s=step_s,
+                           output_interval_s=step_s if step_s else 1.0)
+    try:
+        comps = setup.components
+        for c in (TRUTH, IMU):
+            if c not in comps:
+                raise InputError(f"{ssp_path}: no {c} component to record")
+        alt_src = [c for c in setup.structure.connections
+                   if c.end_element == INS and c.end_connector == "alt_aid_m"]
+        keep = {n: comps[n] for n in comps if n != INS}
+        conns = [c for c in setup.structure.connections if INS not in (c.start_element, c.end_element)]
+        sub = dataclasses.replace(
+            setup, components=keep,
+            structure=dataclasses.replace(setup.structure, connections=conns),
+            assignments=[a for a in setup.assignments if a.component in keep])
+        eff = params_mod.effective(setup.assignments)
+        ins_params = {k: (float(a.value) if a.type == "Real" else a.value)
+                      for k, a in eff.items() if a.component == INS}
+        h, t0, n = setup.step, setup.t0, setup.n_steps
+        truth_names = [v.name for v in comps[TRUTH].md.modelVariables
+                       if v.causality == "output" and v.type == "Real"]
+        instances: dict = {}
+        with fmulog.collecting() as log:
+            try:
+                plan = master._initialize(sub, instances)
+                get_imu = _getter(instances[IMU], comps[IMU].variables, IMU_OUTPUTS)
+                get_truth = _getter(instances[TRUTH], comps[TRUTH].variables, truth_names)
+                alt_i = None
+                if alt_src and alt_src[0].start_element == TRUTH:
+                    alt_i = truth_names.index(alt_src[0].start_connector)
+                tv = comps[TRUTH].variables
+                grid = instances[TRUTH].fmu.getReal([tv[p].valueReference for p in GRID_PARAMETERS])
+                imu = np.empty((n + 1, 12))
+                truth = np.empty((n + 1, len(truth_names)))
+                imu[0], truth[0] = get_imu(), get_truth()
+                bar = master._progress(n, progress, f"record {setup.scenario}")
+                try:
+                    for k in range(n):
+                        master._step_loop(plan, t0, h, k, k + 1, None, None)
+                        imu[k + 1], truth[k + 1] = get_imu(), get_truth()
+                        if k % 1000 == 999:
+                            bar.update(1000)
+                finally:
+                    bar.close()
+            except master._FmuCallFailed as f:
+                if f.component in instances:
+                    instances[f.component].mark_failed(getattr(f.exc, "status", None))
+                raise SimulationError(master._fmu_error_message(f.exc, f.component, log), f.t,
+                                      list(log)) from None
+            finally:
+                for inst in instances.values():
+                    inst.free()
+        t = np.array([t0 + k * h for k in range(n + 1)])
+        cols = {f"truth_{nm}": truth[:, i] for i, nm in enumerate(truth_names)}
+        if alt_i is not None:
+            cols = {"alt_aid_m": truth[:, alt_i], **cols}
+        meta = {"source": str(ssp_path), "scenario": setup.scenario, "step_s": repr(h),
+                "t0_s": repr(t0), "axes": "x,y,z",
+                "truth_grid": ",".join(repr(float(x)) for x in grid)}
+        write = records.write_npz if out.suffix.lower() == ".npz" else records.write_csv
+        out.parent.mkdir(parents=True, exist_ok=True)
+        write(out, t, rate=imu[:, :6], incr=imu[:, 6:], columns=cols, meta=meta)
+        side = out.with_suffix(".ins.ssv")
+        write_ssv(side, {k: v for k, v in ins_params.items()}, name=f"{setup.scenario}_ins")
+        return {"scenario": setup.scenario, "rows": n + 1, "step_s": h, "stop_time_s": setup.stop_time,
+                "record": str(out), "ins_ssv": str(side)}
+    finally:
+        setup.cleanup()
+
+
+# --------------------------------------------------------------------------------------------
+# playback runs
+
+
+def playback_parameters(ssp_path, ssv=(), sets=()):
+    """``(setup values of ImuPlayback, workdir-relative resolver)`` or None if the SSP has no
+    ImuPlayback component. Values: the effective assignments (SSD < ssv < sets)."""
+    from . import master
+    from . import parameters as params_mod
+
+    setup = master.prepare(ssp_path, ssv=ssv, sets=sets, require_stop=False)
+    try:
+        if PLAYBACK not in setup.components:
+            return None
+        eff = params_mod.effective(setup.assignments)
+        vals = {v.name: v.start for v in setup.components[PLAYBACK].md.modelVariables
+                if v.causality == "parameter"}
+        for k, a in eff.items():
+            if a.component == PLAYBACK:
+                vals[a.name] = a.value
+        vals = {k: (_typed(v)) for k, v in vals.items()}
+        f = str(vals.get("file") or "")
+        p = Path(f)
+        if f and not p.is_absolute() and not p.exists() and (setup.workdir / p).is_file():
+            vals["_record_bytes_from_ssp"] = True
+            import shutil
+            import tempfile
+
+            tmp = Path(tempfile.mkdtemp(prefix="sins_rec_")) / p.name
+            shutil.copy(setup.workdir / p, tmp)
+            vals["_path"] = str(tmp)
+        else:
+            vals["_path"] = f
+        vals["_t0"] = setup.t0
+        vals["_step"] = setup.step
+        return vals
+    finally:
+        setup.cleanup()
+
+
+def _typed(v):
+    if isinstance(v, str):
+        low = v.strip().lower()
+        if low in ("true", "false"):
+            return low == "true"
+        try:
+            return float(v)
+        except ValueError:
+            return v
+    return v
+
+
+def open_record(vals):
+    """The ImuPlayback parameters' record as a body-axes Resampler (same calls as the FMU)."""
+    from sins_core import records
+
+    try:
+        rec = records.read_record(vals["_path"], str(vals.get("format", "auto")),
+                                  str(vals.get("kind", "auto")), str(vals.get("gyro_unit", "auto")),
+                                  str(vals.get("accel_unit", "auto")))
+        raw_columns = dict(rec.columns)
+        rec = records.to_body(rec, str(vals.get("axis_map", "auto")),
+                              [float(vals.get(f"mount_{a}_rad", 0.0)) for a in "xyz"],
+                              [float(vals.get(f"gyro_bias_{a}_radps", 0.0)) for a in "xyz"],
+                              [float(vals.get(f"accel_bias_{a}_mps2", 0.0)) for a in "xyz"])
+        rs = records.Resampler(rec, str(vals.get("interpolation", "cubic")),
+                               float(vals.get("max_gap_s", 0.0)), bool(vals.get("hold_at_end", False)))
+    except records.RecordError as e:
+        raise InputError(f"{PLAYBACK}.file: {e}") from None
+    return rs, raw_columns
+
+
+def default_stop_time(vals, rs) -> float:
+    """The last whole communication step inside the record."""
+    t0, h = vals["_t0"], vals["_step"]
+    end = rs.t[-1] - float(vals.get("time_offset_s", 0.0))
+    n = math.floor((end - t0) / h + 1e-9)
+    if n < 1:
+        raise InputError(f"{PLAYBACK}.file: {rs.rec.source}: the record ends at {rs.t[-1]!r} s, "
+                         f"before the first step (time_offset_s = {vals.get('time_offset_s', 0.0)})")
+    return t0 + n * h
+
+
+def add_truth_errors(out_dir, rs, raw_columns, time_offset, events=(), title="") -> dict | None:
+    """Add ``err_*`` columns (sins_core.errors against the record's ``truth_*`` columns at the
+    result rows' times) to ``result.csv``; return ``{"final": ..., "max_abs": ...}`` or None."""
+    from sins_core import errors
+
+    from .results import load_result
+
+    truth_cols = {k[len("truth_"):]: v for k, v in raw_columns.items() if k.startswith("truth_")}
+    grid = rs.rec.meta.get("truth_grid")
+    if not truth_cols or grid is None:
+        return None
+    path = Path(out_dir) / "result.csv"
+    res = load_result(path)
+    tau = np.asarray(res["time"], float) + time_offset
+    j = np.searchsorted(rs.t, tau)
+    j = np.clip(j, 0, len(rs.t) - 1)
+    jm = np.clip(j - 1, 0, len(rs.t) - 1)
+    pick = np.where(np.abs(rs.t[jm] - tau) < np.abs(rs.t[j] - tau), jm, j)
+    if not np.all(np.abs(rs.t[pick] - tau) <= 1e-9 * rs.dt):
+        return None  # the result rows are not record nodes: no exact truth
+    truth = {k: v[pick] for k, v in truth_cols.items()}
+    ins = {k.split(".", 1)[1]: np.asarray(res[k], float) for k in res.dtype.names
+           if k.startswith(INS + ".")}
+    normal = errors.grid_normal_e(*[float(x) for x in str(grid).split(",")])
+    err = errors.navigation_errors(truth, ins, normal)
+    keys = errors.ERROR_KEYS
+    lines = path.read_text().splitlines()
+    head = lines[0].split(",")
+    if any(h.startswith("err_") for h in head):
+        return None
+    out = [",".join(head + [f"err_{k}" for k in keys])]
+    for i, line in enumerate(lines[1:]):
+        out.append(line + "," + ",".join(repr(float(err[k][i])) for k in keys))
+    path.write_text("\n".join(out) + "\n")
+    final = {k: float(err[k][-1]) for k in keys}
+    max_abs = {k: float(np.max(np.abs(err[k]))) for k in keys}
+    return {"final": final, "max_abs": max_abs}
+
+
+def plot_navigation(result, path, title=""):
+    """Latitude/longitude track, velocities and attitude of a playback run without truth."""
+    from .plots import _pyplot
+
+    plt = _pyplot()
+    t = np.asarray(result["time"], float)
+    g = lambda n: np.asarray(result[f"{INS}.{n}"], float)  # noqa: E731
+    R = 6371000.0
+    lat, lon = g("lat_rad"), g("lon_rad")
+    north = (lat - lat[0]) * R
+    east = (lon - lon[0]) * R * np.cos(lat[0])
+    fig, ax = plt.subplots(2, 2, figsize=(12, 8))
+    ax[0, 0].plot(east, north)
+    ax[0, 0].set_xlabel("east (m)")
+    ax[0, 0].set_ylabel("north (m)")
+    ax[0, 0].set_title("track from the start")
+    ax[0, 0].axis("equal")
+    for n, lab in (("v_north_mps", "north"), ("v_east_mps", "east"), ("v_up_mps", "up")):
+        ax[0, 1].plot(t, g(n), label=lab)
+    ax[0, 1].set_ylabel("velocity (m/s)")
+    ax[0, 1].legend()
+    ax[1, 0].plot(t, np.degrees(g("psi_rad")))
+    ax[1, 0].set_ylabel("heading psi (deg, ccw from north)")
+    ax[1, 1].plot(t, np.degrees(g("theta_rad")), label="pitch")
+    ax[1, 1].plot(t, np.degrees(g("gamma_rad")), label="roll")
+    ax[1, 1].set_ylabel("deg")
+    ax[1, 1].legend()
+    for a in (ax[0, 1], ax[1, 0], ax[1, 1]):
+        a.set_xlabel("time (s)")
+        a.grid(True, alpha=0.3)
+    ax[0, 0].grid(True, alpha=0.3)
+    fig.suptitle(f"Playback navigation{': ' + title if title else ''}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def playback_run(ssp_path, vals, ssv=(), sets=(), stop_time=None, out_dir=None,
+                 output_interval_s=1.0, step_s=None, progress=True, plots=True) -> dict:
+    """``master.run`` for a playback system, then truth errors / plots (module docstring)."""
+    from . import master
+    from .results import load_result, write_json
+
+    rs, raw = open_record(vals)
+    if step_s is not None:
+        vals["_step"] = float(step_s)
+    if stop_time is None:
+        stop_time = default_stop_time(vals, rs)
+        # a whole number of output intervals is not required: the master records the stop time
+    summary = master.run(ssp_path, ssv=ssv, sets=sets, stop_time=stop_time, out_dir=out_dir,
+                         output_interval_s=output_interval_s, step_s=step_s, progress=progress,
+                         plots=False)
+    out = Path(out_dir) if out_dir is not None else Path("results") / summary["scenario"]
+    summary["playback"] = rs.describe(summary["step_s"])
+    offset = float(vals.get("time_offset_s", 0.0))
+    errs = add_truth_errors(out, rs, raw, offset)
+    if errs is not None:
+        summary["final"], summary["max_abs"] = errs["final"], errs["max_abs"]
+    write_json(out / "summary.json", summary)
+    if plots:
+        res = load_result(out / "result.csv")
+        if errs is not None:
+            from . import plots as plots_mod
+
+            plots_mod.plot_all(res, summary["events"], out, title=summary["scenario"])
+        else:
+            plot_navigation(res, out / "navigation.png", title=f"{summary['scenario']} "
+                            f"({Path(rs.rec.source).name})")
+    return summary
