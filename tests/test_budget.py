@@ -156,3 +156,17 @@ def test_fmu_runner_equals_direct(real_ssp, tmp_path):
             assert a[k] == pytest.approx(b[k], rel=1e-12, abs=1e-15), (a["source"], k)
     assert (tmp_path / "runs" / "gyro_bias_z" / "summary.json").is_file()
     assert np.isfinite(f["rows"][0]["pitch_deg"]) and f["rows"][0]["pitch_deg"] != 0.0
+
+
+def test_markdown_rows_have_the_header_s_columns():
+    """Every row of the budget table has as many cells as the header (one per tabulated error)."""
+    from sins_fmu import budget as B
+    row = {"source": "gyro_bias", "sensor": "gyro", "value": 1e-8, "unit": "rad/s", "display_unit": "deg/h",
+           "origin": "default", **{k: 0.5 for k in B.BUDGET_KEYS}}
+    skipped = {"source": "gyro_K", "sensor": "gyro", "status": "not run", "origin": "default 0"}
+    total = {"source": "RSS", **{k: 1.0 for k in B.BUDGET_KEYS}}
+    md = B.budget_markdown({"case": "loop", "runner": "direct", "stop_time_s": 10.0, "step_s": 0.01, "seed": 1,
+                            "rows": [row, skipped], "totals": [total]})
+    table = [ln for ln in md.splitlines() if ln.startswith("|")]
+    assert len(table) == 5 and "reported heading [deg]" in table[0]
+    assert {ln.count("|") for ln in table} == {len(B.BUDGET_KEYS) + 4}

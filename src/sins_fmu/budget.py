@@ -54,6 +54,9 @@ NOISE_TERMS = ("N", "B", "K", "Q")
 #: reported-heading difference, the paper's delta Psi)
 BUDGET_KEYS = ("pitch_deg", "roll_deg", "heading_deg", "psi_output_deg", "north_m", "east_m", "horizontal_m")
 RUNNERS = ("direct", "fmu")
+_BUDGET_HEADERS = {"pitch_deg": "pitch [deg]", "roll_deg": "roll [deg]", "heading_deg": "heading [deg]",
+                   "psi_output_deg": "reported heading [deg]", "north_m": "north [m]", "east_m": "east [m]",
+                   "horizontal_m": "horizontal [m]"}
 
 _ARCSEC = math.pi / 180.0 / 3600.0
 
@@ -471,9 +474,8 @@ def budget_markdown(result: dict) -> str:
              "Final signed errors (INS - truth) with one sensor-error source on at a time, every other "
              "sensor error 0; `all sources`: one run with all of them on; `RSS` / `sum`: root-sum-square / "
              "sum of the single-source rows.", "",
-             "| source | value | origin | pitch [deg] | roll [deg] | heading [deg] | north [m] | east [m] "
-             "| horizontal [m] |",
-             "|---|---|---|---:|---:|---:|---:|---:|---:|"]
+             "| source | value | origin | " + " | ".join(_BUDGET_HEADERS[k] for k in BUDGET_KEYS) + " |",
+             "|---|---|---|" + "---:|" * len(BUDGET_KEYS)]
     for row in result["rows"] + result["totals"]:
         value = ""
         if row.get("value") is not None and "unit" in row:
@@ -483,7 +485,7 @@ def budget_markdown(result: dict) -> str:
                 value += f" ({dv:.4g} {row['display_unit']})"
         origin = row.get("origin", "")
         if row.get("status") == "not run":
-            cells = ["not run"] * 6
+            cells = ["not run"] * len(BUDGET_KEYS)
         else:
             cells = [_g(row[k], "{:.3e}") for k in BUDGET_KEYS]
         name = row["source"] if "sensor" in row else f"**{row['source']}**"
