@@ -131,19 +131,19 @@ def test_triad_kernel_matches_reference(kind):
     state = noise.NoiseState(gm=tri.st[IK.S_GM].copy(), rrw=tri.st[IK.S_RRW].copy(),
                              remainder=tri.st[IK.S_REM].copy(), w=tri.st[IK.S_W].copy())
     tri.x0 = np.array([0.3, -0.2, 0.05])
-    rng = np.random.default_rng(11)
     h = 0.01
+    zs = np.random.default_rng(100).standard_normal((tri.Z_BLOCK, 6, 3))
+
+    class _Fixed:                   # the block of normals the triad draws
+        def standard_normal(self, shape):
+            assert shape == zs.shape
+            return zs
+
     for k in range(50):
         x1 = np.array([0.3 - 0.02 * k, -0.2 + 0.01 * k, 0.05 * math.cos(k)])   # crosses zero
         d = 0.5 * (tri.x0 + x1) * h
-        z = np.random.default_rng(100 + k).standard_normal((6, 3))
-        ref = _triad_reference(tri, tri.x0.copy(), x1, d, h, z, state)
-
-        class _Fixed:
-            def standard_normal(self, shape, z=z):
-                return z
-
-        out = tri.step(x1, d, h, _Fixed() if tri.noisy else rng)
+        ref = _triad_reference(tri, tri.x0.copy(), x1, d, h, zs[k], state)
+        out = tri.step(x1, d, h, _Fixed())
         np.testing.assert_allclose(out[0:3], ref[0], rtol=1e-15, atol=1e-18)
         np.testing.assert_allclose(out[3:6], ref[1], rtol=1e-15, atol=1e-18)
         np.testing.assert_array_equal(tri.x0, x1)
@@ -199,3 +199,19 @@ def test_compiled_and_plain_python_kernels_agree():
     for key in ("ins_r_e", "ins_q_be", "ins_psi_rad"):
         x, y = np.array(a[key]), np.array(b[key])
         np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12 * np.max(np.abs(x)))
+
+
+def test_block_drawn_normals_are_the_per_step_stream():
+    """Normals drawn 256 steps at a time give the per-step draws' outputs bit for bit (across a
+    block boundary), so the block size is no part of the noise realization."""
+    errs = imu.errors_from_parameters(imu.DEFAULTS.__getitem__)
+    a, b = imu.ImuModel(errs, seed=5), imu.ImuModel(errs, seed=5)
+    b.gyro.Z_BLOCK = b.accel.Z_BLOCK = 1
+    x = np.array([0.01, -0.02, 0.03, 0.1, 9.8, -0.2, 1e-4, -2e-4, 3e-4, 1e-3, 0.098, -2e-3])
+    for m in (a, b):
+        m.start(x[0:3], x[3:6])
+    oa, ob = np.zeros(12), np.zeros(12)
+    for k in range(600):
+        a.step_into(x, 0.01, oa)
+        b.step_into(x, 0.01, ob)
+        np.testing.assert_array_equal(oa, ob)

@@ -128,6 +128,8 @@ class _Triad:
     :meth:`step` runs the compiled kernel (sins_core.imu_kernels); :meth:`sample`,
     :meth:`increment` and noise.noise_step_discrete are the reference it reproduces."""
 
+    Z_BLOCK = 256
+
     def __init__(self, err, rng):
         self.err = err
         self.one_plus_m = np.eye(3) + err.mis_matrix()
@@ -154,6 +156,7 @@ class _Triad:
             self.st[IK.S_GM], self.st[IK.S_RRW], self.st[IK.S_REM], self.st[IK.S_W] = (
                 state.gm, state.rrw, state.remainder, state.w)
         self.out = np.zeros(6)
+        self.zbuf, self.zi = _NO_Z[:0], 0
 
     def _shape(self, v):
         return self.one_plus_m @ v if self.mis else v
@@ -192,15 +195,27 @@ class _Triad:
                        (IK.C_RL22, d.rrw_l22), (IK.C_Q, d.q), (IK.C_QW, d.Q)):
             self.cst[row] = v
 
+    def _normals(self, rng):
+        """The next step's 6 x 3 standard normals, drawn Z_BLOCK steps at a time (the generator
+        fills arrays in order, so the stream is the one of per-step draws, bit for bit)."""
+        if self.zi >= len(self.zbuf):
+            self.zbuf, self.zi = rng.standard_normal((self.Z_BLOCK, 6, 3)), 0
+        z = self.zbuf[self.zi]
+        self.zi += 1
+        return z
+
+    def normals_for(self, h, rng):
+        """The normals of the next step of length h (updating the discretization if h changed)."""
+        if not self.noisy:
+            return _NO_Z
+        if self.disc_h != h:
+            self._discretize(h)
+        return self._normals(rng)
+
     def step(self, x1, d, h, rng, what="input"):
         """Measured (sample at t + h, increment over the step) from the true ones; the returned
         array (6: sample, increment) is reused by the next call."""
-        if self.noisy:
-            if self.disc_h != h:
-                self._discretize(h)
-            z = rng.standard_normal((6, 3))
-        else:
-            z = _NO_Z
+        z = self.normals_for(h, rng)
         if not IK.triad_step(self.x0, x1, d, h, self.cst, self.flags, self.st, z, self.out):
             raise ValueError(f"{what}: true sample {np.asarray(x1).tolist()!r} / increment "
                              f"{np.asarray(d).tolist()!r} is not finite")
@@ -248,9 +263,12 @@ class ImuModel:
                 raise ValueError(f"input: true samples / increments {x.tolist()!r} are not finite")
             out[:] = x
             return
-        g = self.gyro.step(x[0:3], x[6:9], h, self.rng_gyro, "gyro")
-        a = self.accel.step(x[3:6], x[9:12], h, self.rng_accel, "accelerometer")
-        out[0:3], out[3:6], out[6:9], out[9:12] = g[0:3], a[0:3], g[3:6], a[3:6]
+        g, a = self.gyro, self.accel
+        zg, za = g.normals_for(h, self.rng_gyro), a.normals_for(h, self.rng_accel)
+        bad = IK.imu_step(x, h, g.x0, g.cst, g.flags, g.st, zg, g.out, a.x0, a.cst, a.flags, a.st, za, a.out, out)
+        if bad:
+            what, sel = ("gyro", [0, 1, 2, 6, 7, 8]) if bad == 1 else ("accelerometer", [3, 4, 5, 9, 10, 11])
+            raise ValueError(f"{what}: true sample / increment {x[sel].tolist()!r} is not finite")
 
 
 def measure_block(model, omega, f, dtheta, dv, h):

@@ -88,3 +88,16 @@ def triad_step(x0, x1, d, h, cst, flags, st, z, out):
         out[3 + i] = inc
         out[i] = out[i] + (b1 + r1 + (white + angle) / h)
     return True
+
+
+@njit
+def imu_step(x, h, x0g, cg, fg, sg, zg, og, x0a, ca, fa, sa, za, oa, out):
+    """Both triads in one call: ``x`` = true (omega, f, dtheta, dv) (12), ``out`` the measured
+    ones in the same layout. Returns 0, or 1 / 2 if the gyro / accelerometer input is not finite."""
+    if not triad_step(x0g, x[0:3], x[6:9], h, cg, fg, sg, zg, og):
+        return 1
+    if not triad_step(x0a, x[3:6], x[9:12], h, ca, fa, sa, za, oa):
+        return 2
+    for i in range(3):
+        out[i], out[3 + i], out[6 + i], out[9 + i] = og[i], oa[i], og[3 + i], oa[3 + i]
+    return 0

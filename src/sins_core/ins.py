@@ -139,6 +139,7 @@ class InsCore:
         self._coef, self._ch = np.zeros((5, 6)), np.zeros(3)
         self._k, self._ytmp, self._u, self._fail = np.zeros((7, 12)), np.zeros(12), np.zeros(6), np.zeros(4)
         self._x, self._out = np.zeros(K.N_IN), np.zeros(K.N_OUT)
+        self._out_valid = False     # _out holds the outputs of the current state (the step kernel's)
         # start in Euler form unless quaternion-only; attitude given w.r.t. the geographic frame
         self.form = QUATERNION if p.algorithm == "quaternion" else EULER
         # kappa = 0 at the start: the trihedron's axes 1, 2, 3 are north, up, east
@@ -148,6 +149,7 @@ class InsCore:
             self.y = self.euler_to_quat_state(self.y, self.t)
             self.vertical_form = self._vertical_form_for(self._lat())
         self._set_atol()
+        self._sync_prm()
 
     # ------------------------------------------------------------------ state conversions
     def euler_to_quat_state(self, y, t):
@@ -206,10 +208,21 @@ class InsCore:
         ev, self.events = self.events, []
         return ev
 
-    def _update_flags(self):
-        """Algorithm / vertical-correction switches at a communication point (never inside a step)."""
+    def _update_flags(self, lat=None, pitch=None):
+        """Algorithm / vertical-correction switches at a communication point (never inside a step);
+        ``lat``/``pitch`` of the current state if the caller has them."""
         p = self.p
-        lat, pitch = K.lat_pitch(self.form, self.y)
+        if lat is None:
+            lat, pitch = K.lat_pitch(self.form, self.y)
+        before = (self.form, self.vertical_form)
+        try:
+            self._switch(p, lat, pitch)
+        finally:
+            if (self.form, self.vertical_form) != before:
+                self._out_valid = False
+                self._sync_prm()
+
+    def _switch(self, p, lat, pitch):
         if self.form == EULER:
             if abs(pitch) > p.euler_pitch_limit_rad or abs(lat) > p.euler_lat_limit_rad:
                 if p.algorithm == "euler":
@@ -276,43 +289,37 @@ class InsCore:
         omega_ib_b (3), f_b (3) at t0 + h_step, dtheta (3), dv (3) over the step, altitude aid."""
         p = self.p
         t0, h_step = float(t0), float(h_step)
-        case = K.input_polys(self.hist, x, h_step, self._coef, self._ch)
-        inv_h = 1.0 / h_step
         if self.mode == ALIGNMENT:
             self._set_alignment_phase(t0)
         t1 = t0 + h_step
-        if self.mode == ALIGNMENT and t0 < p.align_end_s < t1 - 1e-12:
-            n = self._integrate(t0, p.align_end_s, t0, inv_h)
-            self.t = p.align_end_s
-            self._enter_navigation()
-            n += self._integrate(p.align_end_s, t1, t0, inv_h)
-        else:
-            n = self._integrate(t0, t1, t0, inv_h)
-        self.t = t1
-        self.substeps = n
-        finite = K.finish_step(self.form, self.y)
-        K.push_history(self.hist, x, h_step, case)
-        if self.mode == ALIGNMENT and self.t >= p.align_end_s - 1e-9:
-            self._enter_navigation()
-        self._update_flags()
-        if not finite:
-            raise FloatingPointError(f"INS state became non-finite at t = {self.t:.6f} s")
-
-    def _integrate(self, ta, tb, tp0, inv_h):
-        """Dormand-Prince from ta to tb (self.y in place) with the step's input polynomials."""
-        p, prm = self.p, self.prm
-        prm[K.P_ALIGN] = 1.0 if self.mode == ALIGNMENT else 0.0
-        prm[K.P_VFORM] = self.vertical_form
-        prm[K.P_KLEVEL], prm[K.P_KVEL], prm[K.P_KAZ] = self.k_level, self.k_vel, self.k_az
-        h_next, n = K.integrate(self.form, self.y, ta, tb, tp0, inv_h, self._coef, self._ch, self.h_try, p.rtol,
-                                self.atol_vec, p.max_step_s, dopri.MIN_STEP_S, prm, self._k, self._ytmp, self._u,
-                                self._fail)
+        split = p.align_end_s if self.mode == ALIGNMENT and t0 < p.align_end_s < t1 - 1e-12 else -math.inf
+        h_next, n, finite, lat, pitch = K.step(
+            self.form, self.y, self.hist, x, t0, h_step, split, self.prm, self.atol_vec, p.rtol, p.max_step_s,
+            dopri.MIN_STEP_S, self.h_try, self._coef, self._ch, self._k, self._ytmp, self._u, self._fail, self._out)
         if n < 0:
+            self._out_valid = False
             _, t, h_try, e = self._fail
             raise dopri.StepSizeError(f"step size {h_try:.3g} s below the minimum {dopri.MIN_STEP_S:g} s "
                                       f"at t = {t:.6f} s (error ratio {e:.3g})")
         self.h_try = h_next
-        return n
+        if split > t0:
+            self.t = split
+            self._enter_navigation()
+        self.t = t1
+        self.substeps = n
+        self._out_valid = True                 # the kernel wrote the outputs at t1
+        if self.mode == ALIGNMENT and self.t >= p.align_end_s - 1e-9:
+            self._enter_navigation()
+        self._update_flags(lat, pitch)
+        if not finite:
+            raise FloatingPointError(f"INS state became non-finite at t = {self.t:.6f} s")
+
+    def _sync_prm(self):
+        """The mode-dependent entries of the kernels' parameter vector."""
+        prm = self.prm
+        prm[K.P_ALIGN] = 1.0 if self.mode == ALIGNMENT else 0.0
+        prm[K.P_VFORM] = self.vertical_form
+        prm[K.P_KLEVEL], prm[K.P_KVEL], prm[K.P_KAZ] = self.k_level, self.k_vel, self.k_az
 
     def _set_alignment_phase(self, t):
         """Levelling first, then gyrocompassing (docs/conventions.md, "Alignment").
@@ -339,10 +346,12 @@ class InsCore:
             if self.align_phase == 1:
                 self._event("alignment: gyrocompassing")
         self.align_phase = phase
+        self._sync_prm()
 
     def _enter_navigation(self):
         if self.mode != NAVIGATION:
             self.mode = NAVIGATION
+            self._sync_prm()
             self._event("navigation mode (alignment ended)")
 
     # ------------------------------------------------------------------ outputs
@@ -350,7 +359,9 @@ class InsCore:
         """Navigation solution at self.t as a float64 array (ins_kernels.N_OUT: lat, lon, alt,
         r_e (3), v_e (3), v_north, v_up, v_east, q_be (4), psi, theta, gamma, psi_free); the
         array is reused by the next call."""
-        K.outputs(self.form, self.y, self.t, self.prm, self._out)
+        if not self._out_valid:
+            K.outputs(self.form, self.y, self.t, self.prm, self._out)
+            self._out_valid = True
         return self._out
 
     def outputs(self):

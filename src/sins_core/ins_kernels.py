@@ -328,6 +328,41 @@ def finish_step(form, y):
     return True
 
 
+@njit
+def step(form, y, hist, x, t0, h, t_split, prm, atol, rtol, max_step, min_step, h_try, coef, ch, k, ytmp, u,
+         fail, out):
+    """One communication step [t0, t0 + h] in place: the input polynomials from the history and
+    ``x``, Dormand-Prince (stopping at ``t_split`` if t0 < t_split < t0 + h: the alignment ends
+    there, prm[P_ALIGN] is cleared from it on), quaternion renormalization, history update and the
+    outputs at t0 + h into ``out``. Returns (h_next, n_accepted, finite, latitude, pitch);
+    n_accepted < 0: the step size fell below ``min_step`` (``fail`` says where), nothing after
+    the integration was done."""
+    case = input_polys(hist, x, h, coef, ch)
+    inv_h = 1.0 / h
+    t1 = t0 + h
+    if t0 < t_split:
+        h_try, n1 = integrate(form, y, t0, t_split, t0, inv_h, coef, ch, h_try, rtol, atol, max_step, min_step,
+                              prm, k, ytmp, u, fail)
+        if n1 < 0:
+            return h_try, n1, True, 0.0, 0.0
+        prm[P_ALIGN] = 0.0
+        h_try, n2 = integrate(form, y, t_split, t1, t0, inv_h, coef, ch, h_try, rtol, atol, max_step, min_step,
+                              prm, k, ytmp, u, fail)
+        if n2 < 0:
+            return h_try, n2, True, 0.0, 0.0
+        n = n1 + n2
+    else:
+        h_try, n = integrate(form, y, t0, t1, t0, inv_h, coef, ch, h_try, rtol, atol, max_step, min_step, prm, k,
+                             ytmp, u, fail)
+        if n < 0:
+            return h_try, n, True, 0.0, 0.0
+    finite = finish_step(form, y)
+    push_history(hist, x, h, case)
+    lat, pitch = lat_pitch(form, y)
+    outputs(form, y, t1, prm, out)
+    return h_try, n, finite, lat, pitch
+
+
 # ------------------------------------------------------------------ flags and outputs
 @njit
 def lat_pitch(form, y):

@@ -243,16 +243,15 @@ class Track:
         return psi, psid, th + chi, thd + chid, ga, gad
 
 
-def truth(track, t):
-    """Reference state at times ``t`` (array): dict of arrays (names as the Trajectory FMU outputs)."""
+def _kinematics(track, t):
+    """Body rates and specific force at times ``t`` with the frames they come from:
+    (h, c_te, q_te, q_bt, r_t, v_t, omega_ib_b, f_b). The increments need only omega and f."""
     p = track.p
-    t = np.atleast_1d(np.asarray(t, dtype=float))
     sig, sd, sdd, h, hd, hdd = track.path(t)
     psi, psid, th, thd, ga, gad = track.rocking(t)
     rho = p.earth_radius_m + h
     q_te = quat_mul(track.q_t0e, quat_axis(3, -sig))
     q_bt = quat_mul(quat_mul(quat_axis(2, psi), quat_axis(3, th)), quat_axis(1, ga))
-    q_be = quat_mul(q_te, q_bt)
     c_te = quat_to_dcm(q_te)
     c_bt = quat_to_dcm(q_bt)
     U = p.earth_rate_radps
@@ -270,6 +269,15 @@ def truth(track, t):
     a_i = a_t + 2.0 * np.cross(u_t, v_t) + np.cross(u_t, np.cross(u_t, r_t))
     f_t = a_i + np.stack((0 * rho, track.mu / rho ** 2, 0 * rho), axis=-1)
     f_b = np.einsum("nji,nj->ni", c_bt, f_t)
+    return h, c_te, q_te, q_bt, r_t, v_t, omega_b, f_b
+
+
+def truth(track, t):
+    """Reference state at times ``t`` (array): dict of arrays (names as the Trajectory FMU outputs)."""
+    p = track.p
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    h, c_te, q_te, q_bt, r_t, v_t, omega_b, f_b = _kinematics(track, t)
+    q_be = quat_mul(q_te, q_bt)
     r_e = np.einsum("nij,nj->ni", c_te, r_t)
     v_e = np.einsum("nij,nj->ni", c_te, v_t)
     lat, lon, _ = earth.geo_from_ecef(r_e, p.earth_radius_m)
@@ -286,11 +294,11 @@ def _gl_integrate(track, ta, tb):
     """Integrals of omega_ib_b and f_b over [ta, tb] (arrays) by 8-point Gauss-Legendre."""
     half = 0.5 * (tb - ta)
     nodes = (0.5 * (ta + tb))[:, None] + half[:, None] * _GL_X[None, :]
-    tr = truth(track, nodes.ravel())
+    *_, omega_b, f_b = _kinematics(track, nodes.ravel())
     n = len(ta)
     w = (half[:, None] * _GL_W[None, :])[..., None]
-    dth = (tr["omega_ib_b"].reshape(n, len(_GL_X), 3) * w).sum(axis=1)
-    dv = (tr["f_b"].reshape(n, len(_GL_X), 3) * w).sum(axis=1)
+    dth = (omega_b.reshape(n, len(_GL_X), 3) * w).sum(axis=1)
+    dv = (f_b.reshape(n, len(_GL_X), 3) * w).sum(axis=1)
     return dth, dv
 
 
