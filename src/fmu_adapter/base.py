@@ -52,9 +52,12 @@ host process survives both and can still call ``fmi2Terminate``/``fmi2FreeInstan
 
 from __future__ import annotations
 
+import copy
 import ctypes
 import math
+import pickle
 import re
+import sys
 import traceback
 from abc import abstractmethod
 from dataclasses import dataclass
@@ -222,6 +225,10 @@ except Exception:  # pragma: no cover - embedded interpreter without exported sy
     _incref = None
 
 
+class _Absent:
+    """Marks, in an FMU state, an attribute that did not exist yet (state taken before init)."""
+
+
 class SpecSlave(Fmi2Slave):
     """Base class of the sins-fmu slaves (see the module docstring)."""
 
@@ -233,6 +240,11 @@ class SpecSlave(Fmi2Slave):
     #: False: a failed step returns fmi2Discard (instance stays usable; fmpy.simulate_fmu then
     #: silently ends the run early!). True: fmi2Fatal, which every master reports as a failure.
     STEP_ERRORS_FATAL: bool = False
+    #: FMU state (fmi2Get/SetFMUstate, fmi2(De)SerializeFMUstate): the instance attributes that hold
+    #: the slave's *whole* internal state beyond the variable stores, e.g. ``("core",)``; they are
+    #: deep-copied (pickled when serialized) together with the stores in one go, so objects shared
+    #: between them stay shared. None (the default): not declared, canGetAndSetFMUstate="false".
+    STATE_ATTRS: Optional[tuple] = None
 
     IDX: dict = {}
     IIDX: dict = {}
@@ -241,6 +253,26 @@ class SpecSlave(Fmi2Slave):
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
+        # pythonfmu 0.7.0 (findClass in PySlaveInstance.cpp) re-executes the slave script on
+        # every fmi2Instantiate with a fresh locals dict, only to find the class name, and leaks
+        # that copy of the class (its MRO list is never released): ~45 kB per instantiation.
+        # The class it instantiates is the module's own. A copy defined in such a re-execution
+        # (module-level frame whose locals are not its globals) shares the original's data
+        # (VARIABLES, compiled tables) instead of holding new ones; it stays usable for module
+        # code after the class statement, and its functions keep the references to the module
+        # dict that balance findClass's extra Py_DECREF of it.
+        frame = sys._getframe(1)
+        while frame is not None and frame.f_code.co_name != "<module>":  # e.g. ABCMeta.__new__
+            frame = frame.f_back
+        original = None if frame is None else frame.f_globals.get(cls.__name__)
+        if (isinstance(original, type) and issubclass(original, SpecSlave)
+                and "_VR" in vars(original) and frame.f_locals is not frame.f_globals):
+            for name, value in list(vars(original).items()):
+                if not (name.startswith("__") or callable(value)
+                        or isinstance(value, (staticmethod, classmethod, property))):
+                    setattr(cls, name, value)
+            cls._REEXEC_COPY = True
+            return
         cls._compile_spec()
 
     @classmethod
@@ -289,6 +321,10 @@ class SpecSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         cls = type(self)
+        # pythonfmu inserts the resources folder at sys.path[0] on every fmi2Instantiate: drop
+        # the repeats so that instantiate/free cycles do not grow sys.path
+        while sys.path and sys.path.count(sys.path[0]) > 1:
+            del sys.path[len(sys.path) - 1 - sys.path[::-1].index(sys.path[0])]
         self.description = cls.DESCRIPTION or None
         if cls.DEFAULT_EXPERIMENT:
             d = cls.DEFAULT_EXPERIMENT
@@ -525,6 +561,79 @@ class SpecSlave(Fmi2Slave):
     def set_string(self, vrs, values):
         self._set_list("String", self.s, str, vrs, values)
 
+    # ---- FMU state ---------------------------------------------------------------------------
+    # pythonfmu 0.7.0 (PySlaveInstance.cpp): fmi2GetFMUstate keeps the object returned by
+    # _get_fmu_state as the fmi2FMUstate (a new reference, DECREF'd by fmi2FreeFMUstate);
+    # fmi2SetFMUstate passes it to _set_fmu_state (it may be restored any number of times, so it is
+    # never handed out or mutated); fmi2SerializedFMUstateSize / fmi2SerializeFMUstate /
+    # fmi2DeSerializeFMUstate call the *class* attributes _fmu_state_to_bytes / _fmu_state_from_bytes.
+    # pythonfmu's default saves only the registered variables through their getters; here the
+    # variable stores, the experiment/status fields and the STATE_ATTRS objects are saved whole.
+    _BASE_STATE = ("r", "i", "b", "s", "start_time", "stop_time", "tolerance", "_initialized",
+                   "_step_failed", "last_error")
+    _STATE_MAGIC = "sins-fmu-state-1"
+
+    def _state_key(self) -> str:
+        return f"{type(self).__module__}.{type(self).__qualname__}"
+
+    def _get_fmu_state(self):
+        try:
+            if self.STATE_ATTRS is None:
+                raise NotImplementedError(f"{type(self).__name__} does not declare STATE_ATTRS: "
+                                          "FMU state is not supported")
+            names = self._BASE_STATE + tuple(self.STATE_ATTRS)
+            values = copy.deepcopy({n: self.__dict__.get(n, _Absent) for n in names})
+            return {"magic": self._STATE_MAGIC, "class": self._state_key(), "values": values}
+        except Exception as e:
+            self._to_wrapper(e, "fmi2GetFMUstate: ")
+
+    def _set_fmu_state(self, state):
+        try:
+            if not (isinstance(state, dict) and state.get("magic") == self._STATE_MAGIC):
+                raise ValueError("not an FMU state of a sins-fmu slave")
+            if "error" in state:
+                raise ValueError(state["error"])
+            if state.get("class") != self._state_key():
+                raise ValueError(f"FMU state of {state.get('class')!r} cannot be restored into "
+                                 f"{self._state_key()!r}")
+            values = copy.deepcopy(state["values"])  # the saved state stays reusable
+            for n, v in values.items():
+                old = self.__dict__.get(n, _Absent)
+                if v is _Absent:
+                    self.__dict__.pop(n, None)
+                elif (isinstance(v, np.ndarray) and isinstance(old, np.ndarray)
+                      and old.shape == v.shape and old.dtype == v.dtype):
+                    old[...] = v  # in place: views of the stores stay valid
+                elif isinstance(v, list) and isinstance(old, list):
+                    old[:] = v
+                else:
+                    self.__dict__[n] = v
+        except Exception as e:
+            self._to_wrapper(e, "fmi2SetFMUstate: ")
+
+    # The two class-level hooks never raise: pythonfmu's error path would drop references of an
+    # instance they cannot reach (see the module docstring), so a failure travels inside the
+    # returned state and fmi2SetFMUstate reports it.
+    @staticmethod
+    def _fmu_state_to_bytes(state) -> bytes:
+        try:
+            return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception as e:
+            return pickle.dumps({"magic": SpecSlave._STATE_MAGIC, "error":
+                                 f"the FMU state could not be serialized ({type(e).__name__}: {e})"})
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes):
+        """Only for bytes written by _fmu_state_to_bytes of the same FMU (pickle: trusted data)."""
+        try:
+            state = pickle.loads(data)
+            if isinstance(state, dict) and state.get("magic") == SpecSlave._STATE_MAGIC:
+                return state
+            problem = "not a serialized sins-fmu FMU state"
+        except Exception as e:
+            problem = f"not a serialized sins-fmu FMU state ({type(e).__name__}: {e})"
+        return {"magic": SpecSlave._STATE_MAGIC, "error": f"fmi2DeSerializeFMUstate: {len(data)} bytes: {problem}"}
+
     # ---- modelDescription.xml ------------------------------------------------------------------
     _ORDER = ("ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefinitions", "LogCategories",
               "DefaultExperiment", "VendorAnnotations", "ModelVariables", "ModelStructure")
@@ -534,8 +643,9 @@ class SpecSlave(Fmi2Slave):
         element order of the FMI 2.0 schema."""
         root = super().to_xml(model_options or {})
         cosim = root.find("CoSimulation")
-        cosim.set("canGetAndSetFMUstate", "false")
-        cosim.set("canSerializeFMUstate", "false")
+        state = "false" if self.STATE_ATTRS is None else "true"
+        cosim.set("canGetAndSetFMUstate", state)
+        cosim.set("canSerializeFMUstate", state)
 
         used_units = set()
         for sv in root.find("ModelVariables"):

@@ -28,6 +28,7 @@ class Imu(SpecSlave):
     DESCRIPTION = ("Strapdown IMU with deterministic sensor errors and Allan-variance noise: true rates, "
                    "specific forces and increments in, measured ones out")
     DEFAULT_EXPERIMENT = dict(start=0.0, stop=14000.0, step=0.01)
+    STATE_ATTRS = ("model", "_in", "_out")  # FMU state: the whole ImuModel (generators, noise states)
     UNITS = {"rad/sqrt(s)": None, "m/s/sqrt(s)": None, "rad/s/sqrt(s)": None, "m/s2/sqrt(s)": None}
     DISPLAY_UNITS = {"deg/sqrt(h)": ("rad/sqrt(s)", 180.0 / math.pi * 60.0)}
     VARIABLES = tuple(

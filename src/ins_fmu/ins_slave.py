@@ -75,6 +75,7 @@ class Ins(SpecSlave):
     DESCRIPTION = ("Strapdown INS switching between Euler-Krylov and quaternion algorithms "
                    "(pole crossing, loops); alignment by levelling and gyrocompassing; Schuler-tuned navigation")
     DEFAULT_EXPERIMENT = dict(start=0.0, stop=14000.0, step=0.01)
+    STATE_ATTRS = ("core", "_in", "_out")  # FMU state: the whole InsCore, deep-copied (fmu_adapter.base)
     VARIABLES = tuple(
         [Var("algorithm", "String", "parameter", start="switching", choices=ins.ALGORITHMS,
              description="switching (default): Euler-Krylov with quaternions near the poles and at high pitch; "

@@ -187,8 +187,11 @@ def make_ssd(name: str, fmus: Mapping[str, object], connections: Iterable[Connec
         de.set("stopTime", repr(float(stop_time)))
     if step_size is not None:
         anns = etree.SubElement(de, _q("ssd", "Annotations"))
-        ann = etree.SubElement(anns, _q("ssc", "Annotation"), type=OSP_ANNOTATION_TYPE)
-        alg = etree.SubElement(ann, "{%s}Algorithm" % OSP_NS, nsmap={"osp": OSP_NS})
+        # xmlns:osp on the Annotation, not on osp:Algorithm: libcosim iterates the children of
+        # osp:Algorithm (boost property tree) and rejects its "<xmlattr>" ("Unknown algorithm")
+        ann = etree.SubElement(anns, _q("ssc", "Annotation"), type=OSP_ANNOTATION_TYPE,
+                               nsmap={"osp": OSP_NS})
+        alg = etree.SubElement(ann, "{%s}Algorithm" % OSP_NS)
         etree.SubElement(alg, "{%s}FixedStepAlgorithm" % OSP_NS,
                          baseStepSize=repr(float(step_size)))
     _validate_tree(root, "ssd", f"SSD {name!r}")

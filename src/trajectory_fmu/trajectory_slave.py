@@ -60,6 +60,7 @@ class Trajectory(SpecSlave):
     DESCRIPTION = ("Exact reference motion of the paper's scenarios: stationary alignment, rocking, "
                    "acceleration to cruise, pole crossing along a meridian, optional 360 deg pitch loop")
     DEFAULT_EXPERIMENT = dict(start=0.0, stop=14000.0, step=0.01)
+    STATE_ATTRS = ("track", "_out", "_block_k0", "_block_h", "_block")  # FMU state (fmu_adapter.base)
     VARIABLES = tuple(
         [Var(n, "Real", "parameter", start=getattr(_D, n), unit=u, display_unit=du,
              description=d, min=lo, max=hi) for n, u, du, d, lo, hi in _PARAMS]
