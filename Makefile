@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.sins-fmu-installed
 
-.PHONY: run test build bench clean
+.PHONY: run test build bench clean host
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,8 +21,15 @@ run: build
 	$(VENV)/bin/sins-fmu run ssp/pole_crossing.ssp --ssv ssp/ideal_sensors.ssv --out results/pole_crossing_ideal
 	$(VENV)/bin/sins-fmu run ssp/loop.ssp --ssv ssp/ideal_sensors.ssv --out results/loop_ideal
 
-test: $(STAMP)
+# no preload: the FMU binaries carry the fix of pythonfmu's exit-time heap corruption themselves
+# (sins_fmu.fmufix), so the tests run the way users' Python hosts do
+test: $(STAMP) host
 	$(PY) -m pytest -q
+
+# the plain-C FMI host and the interpreter preload library (host/README.md); skipped without cc
+host: $(STAMP)
+	@if command -v $${CC:-cc} >/dev/null 2>&1; then $(MAKE) -C host PY=$(abspath $(PY)); \
+	else echo "no C compiler: host/ not built (tests/test_c_host.py will skip)"; fi
 
 bench: build
 	$(PY) bench/bench_master.py

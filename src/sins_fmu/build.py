@@ -2,7 +2,8 @@
 
 Each FMU bundles ``src/sins_core``, ``src/fmu_adapter`` (without ``__pycache__``) and a generated
 ``<name>_bundle_id.py`` holding the content hash of those two packages (see
-:mod:`fmu_adapter.bundle`). An FMU is rebuilt only if it is missing or older than one of its
+:mod:`fmu_adapter.bundle`); its Linux binary gets the fix of pythonfmu's exit-time heap
+corruption (:mod:`sins_fmu.fmufix`). An FMU is rebuilt only if it is missing or older than one of its
 sources (slave script, bundled packages, this file), or with ``force``. It is written to a
 temporary file, validated with fmpy and only then renamed, so a failed build leaves the old FMU
 (or none) in place.
@@ -127,6 +128,7 @@ def build_fmu(script, name: str, dest=DEFAULT_DEST, packages: Iterable = PACKAGE
                 FmuBuilder.build_FMU(script, dest=part, project_files=[*staged, id_file])
             except Exception as e:
                 raise BuildError(f"{name}: pythonfmu failed to build {script}: {e}") from e
+            _patch_binaries(part, name)
             md = read_model_description(str(part))
             if md.coSimulation.modelIdentifier != name:
                 raise BuildError(f"{name}: {script} defines model class "
@@ -136,6 +138,30 @@ def build_fmu(script, name: str, dest=DEFAULT_DEST, packages: Iterable = PACKAGE
                 raise BuildError(f"{name}: the FMU does not validate:\n  " + "\n  ".join(problems))
     log.info("built %s (bundle %s)", fmu, digest[:16])
     return fmu
+
+
+def _patch_binaries(fmu_path: Path, name: str) -> None:
+    """Rewrite the FMU zip with pythonfmu's exit-time use-after-free removed from its x86-64
+    Linux binary (sins_fmu.fmufix); every other entry is copied unchanged."""
+    import zipfile
+
+    from sins_fmu.fmufix import PatchError, patch_finalize
+
+    target = f"binaries/linux64/{name}.so"
+    tmp = fmu_path.with_name(fmu_path.name + ".patch")
+    with zipfile.ZipFile(fmu_path) as zin:
+        if target not in zin.namelist():
+            return
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+            for info in zin.infolist():
+                data = zin.read(info)
+                if info.filename == target:
+                    try:
+                        data, _ = patch_finalize(data)
+                    except PatchError as e:
+                        raise BuildError(f"{name}: cannot patch {target}: {e}") from e
+                zout.writestr(info, data)
+    tmp.replace(fmu_path)
 
 
 def build_fmus(dest=DEFAULT_DEST, only: Optional[Iterable[str]] = None,

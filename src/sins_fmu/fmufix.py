@@ -1,0 +1,74 @@
+"""Remove pythonfmu 0.7.0's exit-time use-after-free from the FMU binaries we ship.
+
+pythonfmu's ``libpythonfmu-export.so`` (copied into every FMU as ``binaries/linux64/<id>.so``)
+keeps a static ``std::shared_ptr<PyState>`` and an ELF destructor that calls the exported
+``finalizePythonInterpreter()``, which resets that pointer. At process exit the C++ static
+destructor of the pointer runs first and frees its control block; the ELF destructor then writes
+into the freed block. That corrupts malloc's free lists, and whoever frees next aborts
+("corrupted double-linked list") -- in any host, Python or not, the more FMUs the likelier
+(host/README.md has the valgrind trace). The static destructor alone releases the interpreter
+state correctly, so the fix is to make ``finalizePythonInterpreter`` return at once: one ``ret``
+written at its entry (after the ``endbr64`` landing pad, which indirect-branch tracking needs).
+The same no-op is what ``host/fmufix.c`` supplies by preloading; patched binaries need no
+preload. Only the x86-64 ELF binary is patched; other platforms' binaries are left as built.
+"""
+from __future__ import annotations
+
+import struct
+
+SYMBOL = b"finalizePythonInterpreter"
+_ENDBR64 = bytes.fromhex("f30f1efa")
+_RET = 0xC3
+_SHT_DYNSYM, _PT_LOAD, _EM_X86_64 = 11, 1, 62
+
+
+class PatchError(ValueError):
+    """The binary is not the x86-64 ELF with the symbol this patch expects."""
+
+
+def _symbol_offset(data: bytes, name: bytes) -> int:
+    """File offset of the dynamic symbol ``name`` in a little-endian ELF64 image."""
+    if data[:4] != b"\x7fELF" or data[4] != 2 or data[5] != 1:
+        raise PatchError("not a little-endian ELF64 file")
+    (e_machine,) = struct.unpack_from("<H", data, 18)
+    if e_machine != _EM_X86_64:
+        raise PatchError(f"machine {e_machine} is not x86-64")
+    e_phoff, e_shoff = struct.unpack_from("<QQ", data, 32)
+    e_phentsize, e_phnum, e_shentsize, e_shnum = struct.unpack_from("<HHHH", data, 54)
+    sections = [struct.unpack_from("<IIQQQQIIQQ", data, e_shoff + i * e_shentsize) for i in range(e_shnum)]
+    value = None
+    for sh_name, sh_type, _, _, sh_offset, sh_size, sh_link, _, _, sh_entsize in sections:
+        if sh_type != _SHT_DYNSYM:
+            continue
+        str_off = sections[sh_link][4]
+        for k in range(sh_size // sh_entsize):
+            st_name, _, _, st_shndx, st_value, _ = struct.unpack_from("<IBBHQQ", data, sh_offset + k * sh_entsize)
+            end = data.index(b"\0", str_off + st_name)
+            if data[str_off + st_name:end] == name and st_shndx != 0:
+                value = st_value
+                break
+    if value is None:
+        raise PatchError(f"no defined dynamic symbol {name.decode()}")
+    for i in range(e_phnum):
+        p_type, _, p_offset, p_vaddr, _, p_filesz, _, _ = struct.unpack_from("<IIQQQQQQ", data, e_phoff + i * e_phentsize)
+        if p_type == _PT_LOAD and p_vaddr <= value < p_vaddr + p_filesz:
+            return value - p_vaddr + p_offset
+    raise PatchError(f"{name.decode()} at 0x{value:x} is in no loadable segment")
+
+
+def patch_finalize(data: bytes) -> tuple[bytes, bool]:
+    """``data`` with ``finalizePythonInterpreter`` turned into a no-op; returns (image, changed)
+    (unchanged if it already is one)."""
+    off = _symbol_offset(data, SYMBOL)
+    at = off + len(_ENDBR64) if data[off:off + len(_ENDBR64)] == _ENDBR64 else off
+    if data[at] == _RET:
+        return data, False
+    out = bytearray(data)
+    out[at] = _RET
+    return bytes(out), True
+
+
+def is_patched(data: bytes) -> bool:
+    off = _symbol_offset(data, SYMBOL)
+    at = off + len(_ENDBR64) if data[off:off + len(_ENDBR64)] == _ENDBR64 else off
+    return data[at] == _RET
