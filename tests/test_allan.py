@@ -196,6 +196,92 @@ def test_real_record_empirical_q_overshoots_the_short_taus(lasergyro):
         assert np.all(f.reason[short] == "below")
 
 
+#: the stated-range mode (``--fit-range 1:90``): taus (s) over which every channel's model and
+#: synthesized curve reproduce the record; accel_y cannot below 2.95 s (see the test)
+FIT_RANGE = (1.0, 90.0)
+RANGE_AGREE = {"gyro_x": (1.19, 89.61), "gyro_y": (1.19, 89.61), "gyro_z": (1.19, 89.61),
+               "accel_x": (1.19, 89.61), "accel_y": (2.95, 89.61), "accel_z": (1.19, 89.61)}
+RANGE_REPS = 64
+
+
+@pytest.fixture(scope="module")
+def range_fits(lasergyro):
+    return analyse_record(lasergyro.window(*QUIET), fit_range=FIT_RANGE)
+
+
+def test_real_record_stated_range_synthesis_matches(lasergyro, range_fits):
+    """Stated-range fit of 600-1500 s over 1-90 s, 64 synthesized realizations: model and
+    synthesized Allan deviation agree with the record within +-25 % (2 sigma at long tau,
+    ``agreement_tolerance``) at every tau of 1-90 s for five channels; accel_y, whose record
+    falls faster than 1/tau from 2.35 s to 4.65 s, over 2.95-90 s, and the fit says why."""
+    rec = lasergyro.window(*QUIET)
+    synth = synthesized_curves(range_fits, rec.rate_hz, len(rec.t_s), reps=RANGE_REPS, seed=0)
+    for ch, (lo, hi) in RANGE_AGREE.items():
+        f = range_fits[ch]
+        t = f.curve.taus
+        span = (t >= lo * 0.999) & (t <= hi * 1.001)
+        assert f.reached == pytest.approx((lo, hi), rel=1e-3), (ch, f.reached)
+        assert np.array_equal(f.fitted, span), (ch, f.fitted_range())
+        assert f.fit_range == FIT_RANGE and f.max_dev <= 1.0
+        ratio = synth[ch].adev / f.curve.adev
+        tol = agreement_tolerance(f.curve.adev, f.curve.err, RANGE_REPS)
+        print(ch, f.estimator, round(f.max_dev, 2), np.round(ratio[span], 2).tolist())
+        assert np.all(f.agree[span]), (ch, f.agreement_ranges())
+        assert np.all(np.abs(ratio[span] - 1) <= tol[span]), (ch, ratio[span], tol[span])
+        assert any("empirical description" in n for n in f.notes), f.notes
+    whole = (range_fits["gyro_x"].curve.taus >= 1.0) & (range_fits["gyro_x"].curve.taus <= 90)
+    assert all(np.all(range_fits[c].agree[whole]) for c in RANGE_AGREE if c != "accel_y")
+    assert {range_fits[c].estimator for c in ("gyro_x", "gyro_z")} == {"minimax"}
+    assert {range_fits[c].estimator for c in ("gyro_y", "accel_x", "accel_z")} == {"wls"}
+    why = [n for n in range_fits["accel_y"].notes if n.startswith("no sum of the noise terms")]
+    assert len(why) == 1 and "falls by a factor 3.50 from 2.35 s to 4.65 s" in why[0], why
+    assert "a factor 1.98" in why[0] and "by 3.30 at most" in why[0] and "2.95-89.6 s" in why[0]
+
+
+def test_real_record_stated_range_still_says_where_it_is_motion(range_fits):
+    """In the stated-range mode the per-tau classification stands: the horizontal channels'
+    tilt over seconds to minutes is motion (fitted empirically), the gyros' vibration hump at
+    0.1-0.6 s is motion, and the gyros' white angle noise Q that the 1-90 s fall takes puts the
+    model far above the record at 10-50 ms (no sensor noise can)."""
+    for ch in ("gyro_x", "gyro_z"):
+        f = range_fits[ch]
+        span = (f.curve.taus >= 1.0) & (f.curve.taus <= 90.0)
+        assert np.all(f.reason[span] == "tilt") and np.all(f.empirical[span]), f.reason[span]
+    for ch in ("accel_x", "accel_z"):
+        f = range_fits[ch]
+        span = (f.curve.taus >= 3.0) & (f.curve.taus <= 23.0)
+        assert np.all(f.reason[span] == "tilt") and np.all(f.empirical[span]), f.reason[span]
+    for ch in ("gyro_x", "gyro_y", "gyro_z"):
+        f = range_fits[ch]
+        span = (f.curve.taus >= 0.12) & (f.curve.taus <= 0.6)
+        assert np.all(f.motion[span] | (f.reason[span] == "below")), (ch, f.reason[span])
+    for ch in ("gyro_x", "gyro_y"):
+        f = range_fits[ch]
+        short = f.curve.taus <= 0.05
+        assert np.all(f.reason[short] == "below"), (ch, f.reason[short])
+        assert np.all(f.model_adev[short] / f.curve.adev[short] > 2), ch
+    f = range_fits["accel_y"]
+    assert np.any(f.reason[(f.curve.taus >= 1.0) & (f.curve.taus < 2.95)] == "shape")
+
+
+def test_cli_fit_range(capsys, tmp_path):
+    """``--fit-range 1:90`` prints the stated-range lines; combined with --tau-min: exit 2."""
+    if not LASERGYRO.is_file():
+        pytest.skip(f"real IMU record not found: {LASERGYRO}")
+    args = ["allan", "fit", str(LASERGYRO), "--t-start", "600", "--t-end", "1500",
+            "--no-plots", "--out", str(tmp_path)]
+    assert main(args + ["--fit-range", "1:90"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("EMPIRICAL description") == 6
+    assert "stated range 1-90 s: the model reproduces 1.19-89.6 s;" in out
+    assert "stated range 1-90 s: the model reproduces 2.95-89.6 s only" in out
+    assert "minimax" in out and "motion-dominated, not reproduced" in out
+    assert main(args + ["--fit-range", "1:90", "--tau-min", "1"]) == 2
+    assert "do not combine it" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(args + ["--fit-range", "90:1"])
+
+
 def test_full_record_short_taus_flagged_as_motion(lasergyro):
     """Whole record (rocking in minutes 0-10, 16, 25-31): every channel is motion-dominated
     over 0.12-0.6 s; the horizontal accelerometers see the tilt over 3-60 s and are

@@ -5,11 +5,17 @@ Hook into ``sins_fmu.cli``: ``add_parser(subparsers)`` adds the ``allan`` comman
 ``sins-fmu: error: ...`` on stderr).  ``python -m sins_fmu.allan_cli ...`` runs it stand-alone.
 
 ``sins-fmu allan fit FILE [--format csv|psins] [--t-start S --t-end S] [--tau-min S --tau-max S]
-[--fit-q] [--empirical] [--reps R] [--ssv OUT.ssv] [--out DIR] [--seed N] [--no-plots]``
+[--fit-range LO:HI] [--fit-q] [--empirical] [--reps R] [--ssv OUT.ssv] [--out DIR] [--seed N]
+[--no-plots]``
     prints the coefficients with 1-sigma uncertainties and, per channel, the tau ranges that are
     noise-dominated, fitted empirically but motion-dominated, motion-dominated and not
     reproduced, and where the model reproduces the record (``sins_fmu.allan``), then where the
-    Allan deviation of R synthesized realizations agrees with the record; writes
+    Allan deviation of R synthesized realizations agrees with the record.  ``--fit-range LO:HI``
+    is the stated-range mode (``sins_fmu.allan``, "Stated range"): every tau in [LO, HI] is
+    fitted, without the noise ceiling, by weighted least squares or, where that leaves a tau
+    outside the tolerance, by the minimax fit; the coefficients then describe the record
+    empirically over that range (a channel no sum of noise terms can reproduce over all of it
+    is fitted over the longest run it can, and the output says why); writes
     ``DIR/allan_<stem>.png`` (recorded vs synthesized, figure 3), ``DIR/synth_<stem>.png``
     (synthesized signals, figure 4), ``DIR/allan_<stem>.csv`` (the curves and the per-tau
     classification) and optionally the Imu parameter set (SSV).
@@ -61,13 +67,19 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="smallest tau used in the fit (s)")
     f.add_argument("--tau-max", type=float, default=None, metavar="S",
                    help="largest tau used in the fit (s; at most duration / 8)")
+    f.add_argument("--fit-range", type=_fit_range, default=None, metavar="LO:HI",
+                   help="stated-range mode: fit every tau in LO..HI s (no noise ceiling; "
+                   "weighted least squares, minimax where that misses the tolerance) so that "
+                   "the model reproduces the record over the whole range; the coefficients "
+                   "are then an empirical description of the record there")
     f.add_argument("--fit-q", action="store_true", help="fit the tau^-2 term as the count q "
                    "(Q fixed at 0) instead of fixing q to the file's LSB (PSINS) and fitting Q")
     f.add_argument("--empirical", action="store_true", help="let the model exceed the record "
                    "at taus outside the fit (default: it stays below the record at every tau, "
                    "since motion only adds)")
-    f.add_argument("--reps", type=int, default=16, metavar="R", help="synthesized "
-                   "realizations averaged for the comparison (default 16)")
+    f.add_argument("--reps", type=int, default=None, metavar="R", help="synthesized "
+                   "realizations averaged for the comparison (default 16; 64 with "
+                   "--fit-range, whose minimax fits sit near the tolerance at 90 s)")
     f.add_argument("--ssv", type=Path, default=None, metavar="OUT.ssv",
                    help="write the fitted Imu noise parameters as an SSV")
     f.add_argument("--out", type=Path, default=None, metavar="DIR",
@@ -87,6 +99,18 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     s.add_argument("--plot", type=Path, default=None, metavar="PNG",
                    help="also plot the synthesized signals")
     return a
+
+
+def _fit_range(text: str) -> tuple[float, float]:
+    lo, sep, hi = text.partition(":")
+    try:
+        out = (float(lo), float(hi))
+    except ValueError:
+        out = None
+    if not sep or out is None or not all(math.isfinite(v) for v in out) \
+            or not 0 < out[0] < out[1]:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected LO:HI in s with 0 < LO < HI")
+    return out
 
 
 def parse_coef_specs(specs) -> dict:
@@ -187,8 +211,20 @@ def _print_fits(rec, fits, fixed_q: bool) -> None:
                   f"B = {c.B * 180 / math.pi * 3600:.3g} deg/h, "
                   f"Q = {c.Q * 180 / math.pi * 3600:.3g} arcsec)")
         lo, hi = f.fitted_range()
+        how = "" if f.fit_range is None else (
+            ", weighted least squares" if f.estimator == "wls" else ", minimax") + \
+            f", worst deviation {f.max_dev:.2f} of the tolerance"
         print(f"  fitted {int(f.fitted.sum())} taus in {lo:.3g}-{hi:.3g} s, "
-              f"chi2/dof {f.chi2_red:.2f}")
+              f"chi2/dof {f.chi2_red:.2f}{how}")
+        if f.fit_range is not None:
+            rlo, rhi = f.fit_range
+            ok = f.reached == (float(f.curve.taus[f.fitted][0]),
+                               float(f.curve.taus[f.fitted][-1])) and \
+                f.reached[0] <= max(rlo, f.curve.taus[0]) * 1.3 and f.reached[1] >= rhi / 1.3
+            reach = f.ranges(f.fitted & f.agree)
+            print(f"  stated range {rlo:g}-{rhi:g} s: the model reproduces {_ranges(reach)} s"
+                  + ("" if ok else " only (see the notes)")
+                  + "; EMPIRICAL description of the record there, not a noise specification")
         print(f"  model reproduces the record (+-25 %, 2 sigma at long tau) at tau (s): "
               f"{_ranges(f.agreement_ranges())}")
         print(f"  noise-dominated                        tau (s): {_ranges(f.noise_ranges())}")
@@ -249,15 +285,21 @@ def _fit(args) -> int:
     rec = read_record(args.file, args.format)
     if args.t_start is not None or args.t_end is not None:
         rec = rec.window(args.t_start, args.t_end)
+    if args.fit_range is not None and (args.tau_min is not None or args.tau_max is not None
+                                       or args.empirical):
+        raise InputError("--fit-range LO:HI states the fitted taus and fits without the noise "
+                         "ceiling: do not combine it with --tau-min, --tau-max or --empirical")
     fits = analyse_record(rec, tau_min=args.tau_min, tau_max=args.tau_max,
                           fix_known_quantization=not args.fit_q,
-                          noise_ceiling=not args.empirical)
+                          noise_ceiling=not args.empirical, fit_range=args.fit_range)
     _print_fits(rec, fits, bool(rec.quantization) and not args.fit_q)
     coefs = {ch: f.coefs for ch, f in fits.items()}
     if args.ssv is not None:
         print(f"ssv      {write_imu_ssv(args.ssv, coefs)}")
     out = args.out if args.out is not None else Path("results") / "allan" / args.file.stem
     synth = {}
+    if args.reps is None:
+        args.reps = 16 if args.fit_range is None else 64
     if not args.no_plots:
         from .allan import synthesized_curves
         from .allan_plots import plot_allan, plot_signals

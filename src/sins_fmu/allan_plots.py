@@ -11,7 +11,12 @@
 ``make_readme_figures(root)``       both figures of the README from the quiet stretch of the
                                     PSINS ``lasergyro.imu`` record:
                                     ``docs/img/fig3_allan_lasergyro.png`` and
-                                    ``docs/img/fig4_synth_lasergyro.png``
+                                    ``docs/img/fig4_synth_lasergyro.png``; by default the
+                                    stated-range fit over ``README_FIT_RANGE`` (1-90 s) with
+                                    ``README_REPS`` realizations (``fit_range=None``: the
+                                    default noise-ceiling fit)
+
+``python -m sins_fmu.allan_plots ROOT [--fit-range LO:HI | --ceiling] [--reps R]`` redraws them.
 
 Display units: gyros deg/h, accelerometers micro-g (1e-6 * 9.80665 m/s^2).
 """
@@ -31,6 +36,8 @@ DEG_H = 180.0 / math.pi * 3600.0   # rad/s -> deg/h
 DEG_S = 180.0 / math.pi            # rad/s -> deg/s
 MICRO_G = 1.0 / 9.80665e-6         # m/s^2 -> micro-g
 LASERGYRO_QUIET = (600.0, 1500.0)  # s: the quiet stretch of lasergyro.imu
+README_FIT_RANGE = (1.0, 90.0)     # s: the stated range of the README's figures
+README_REPS = 64                   # synthesized realizations averaged in the README's figure
 _TERM_STYLE = {"N": ("white rate (N)", "tab:blue"), "B": ("bias instab. (B, t_c)", "tab:green"),
                "K": ("rate random walk (K)", "tab:red"), "Q": ("white angle (Q)", "tab:brown"),
                "q": ("LSB quantization (q)", "tab:purple")}
@@ -132,8 +139,17 @@ def plot_allan(fits: dict, synth: dict | None, path, title: str = "", reps: int 
         rx.set_ylim(0.3, 1.9)
         rx.set_ylabel("ratio")
         rx.set_xlabel("tau (s)")
-        ax.text(0.99, 0.98, "noise-dominated: " + _ranges_text(f.noise_ranges()) + " s\n"
-                "motion-dominated: " + _ranges_text(f.motion_ranges()) + " s",
+        box = ("noise-dominated: " + _ranges_text(f.noise_ranges()) + " s\n"
+               "motion-dominated: " + _ranges_text(f.motion_ranges()) + " s")
+        if getattr(f, "fit_range", None) is not None:
+            lo, hi = f.fitted_range()
+            box += f"\nfitted (empirical): {lo:.3g}–{hi:.3g} s"
+            if f.reached is not None and f.reached[0] > f.fit_range[0] * 1.3:
+                box += f" only (of {f.fit_range[0]:g}–{f.fit_range[1]:g} s)"
+            for a in (ax, rx):
+                for x in (lo, hi):
+                    a.axvline(x, color="0.3", lw=0.8, ls=":", zorder=1)
+        ax.text(0.99, 0.98, box,
                 transform=ax.transAxes, ha="right", va="top", fontsize=7.2,
                 bbox=dict(boxstyle="round,pad=0.25", fc="white", ec="0.7", alpha=0.85))
     from matplotlib.patches import Patch
@@ -230,29 +246,44 @@ def plot_synth_vs_record(t, synth: dict, recorded: dict, path, title: str = "",
     return _save(fig, path)
 
 
-def make_readme_figures(root, record=None, reps: int | None = None, seed: int = 0) -> dict:
+_DEFAULT = object()
+
+
+def make_readme_figures(root, record=None, reps: int | None = None, seed: int = 0,
+                        fit_range=_DEFAULT) -> dict:
     """The README's figures 3 and 4 from the quiet stretch (``LASERGYRO_QUIET``) of
     ``record`` (default ``<root>/../shared/data/psins/lasergyro.imu``) ->
-    ``{"fig3": path, "fig4": path, "fits": {channel: FitResult}, "synth": {...}}``."""
+    ``{"fig3": path, "fig4": path, "fits": {channel: FitResult}, "synth": {...}}``.
+    ``fit_range``: the stated-range fit (``sins_fmu.allan``; default ``README_FIT_RANGE``,
+    ``reps`` default ``README_REPS``); None: the default fit under the noise ceiling (``reps``
+    default ``SYNTH_REPS``)."""
     from sins_core.noise import synthesize
 
     from .allan import SYNTH_REPS, analyse_record, synthesized_curves
     from .allan_io import read_psins
     from .errors import InputError
 
-    root = Path(root)
+    root = Path(root).resolve()
     record = Path(record) if record is not None else \
         root.parent / "shared" / "data" / "psins" / "lasergyro.imu"
     if not record.is_file():
         raise InputError(f"{record}: the PSINS record lasergyro.imu is not there")
-    reps = SYNTH_REPS if reps is None else int(reps)
+    if fit_range is _DEFAULT:
+        fit_range = README_FIT_RANGE
+    if reps is None:
+        reps = SYNTH_REPS if fit_range is None else README_REPS
+    reps = int(reps)
     rec = read_psins(record).window(*LASERGYRO_QUIET)
-    fits = analyse_record(rec)
+    fits = analyse_record(rec, fit_range=fit_range)
     synth = synthesized_curves(fits, rec.rate_hz, len(rec.t_s), reps=reps, seed=seed)
     lo, hi = LASERGYRO_QUIET
+    if fit_range is None:
+        how = "N, B, t_c, K, Q fitted, the model kept below the record at every tau"
+    else:
+        how = (f"N, B, t_c, K, Q fitted over {fit_range[0]:g}–{fit_range[1]:g} s without the "
+               f"noise ceiling: an empirical description of the record there")
     title = (f"{record.name}, quiet stretch {lo:g}–{hi:g} s: recorded vs synthesized from the "
-             f"fit (q fixed to the LSB; N, B, t_c, K, Q fitted, the model kept below the "
-             f"record at every tau)")
+             f"fit (q fixed to the LSB; {how})")
     fig3 = plot_allan(fits, synth, root / "docs" / "img" / "fig3_allan_lasergyro.png",
                       title=title, reps=reps)
     gyros = [c for c in fits if c.startswith("gyro")]
@@ -269,6 +300,24 @@ def make_readme_figures(root, record=None, reps: int | None = None, seed: int = 
 if __name__ == "__main__":  # pragma: no cover
     import sys
 
-    out = make_readme_figures(sys.argv[1] if len(sys.argv) > 1 else Path.cwd())
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m sins_fmu.allan_plots",
+                                description="redraw the README's Allan figures 3 and 4")
+    p.add_argument("root", nargs="?", default=Path.cwd(), type=Path)
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--fit-range", default=None, metavar="LO:HI",
+                   help=f"stated fit range (s; default {README_FIT_RANGE[0]:g}:"
+                   f"{README_FIT_RANGE[1]:g})")
+    g.add_argument("--ceiling", action="store_true", help="the default fit under the noise "
+                   "ceiling instead of the stated-range fit")
+    p.add_argument("--reps", type=int, default=None, help="synthesized realizations")
+    a = p.parse_args()
+    rng = None if a.ceiling else README_FIT_RANGE if a.fit_range is None else \
+        tuple(float(v) for v in a.fit_range.split(":"))
+    out = make_readme_figures(a.root, reps=a.reps, fit_range=rng)
     print(out["fig3"])
     print(out["fig4"])
+    for ch, f in out["fits"].items():
+        print(ch, f.coefs, [n for n in f.notes if n.startswith("no sum")])
+    sys.exit(0)
