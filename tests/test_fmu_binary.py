@@ -73,3 +73,32 @@ def test_python_host_of_three_fmus_exits_cleanly(real_ssp):
         if r.returncode != 0 or "stepped" not in r.stdout or "corrupted" in r.stderr:
             bad.append((r.returncode, r.stderr[-300:]))
     assert not bad, bad
+
+
+def _rezip(src: Path, dst: Path, edit) -> None:
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+        for info in zin.infolist():
+            zout.writestr(info, edit(info.filename, zin.read(info)))
+
+
+def test_model_description_from_another_build_is_refused(real_ssp, tmp_path):
+    """pythonfmu ignores the GUID a host passes, so the build records the FMU's own GUID in
+    resources/fmu_guid.txt and the master refuses a model description whose GUID differs."""
+    from sins_fmu import master
+    from sins_fmu.ssd import SspError
+
+    ssp = Path(real_ssp) / "ssp" / "loop.ssp"
+    fmu_name = next(n for n in zipfile.ZipFile(ssp).namelist() if n.endswith("Ins.fmu"))
+    ins_fmu = tmp_path / "Ins.fmu"
+    ins_fmu.write_bytes(zipfile.ZipFile(ssp).read(fmu_name))
+    guid = zipfile.ZipFile(ins_fmu).read("resources/fmu_guid.txt").decode().strip()
+    assert guid in zipfile.ZipFile(ins_fmu).read("modelDescription.xml").decode()
+    bad_fmu = tmp_path / "Ins_bad.fmu"
+    other = "{00000000-1111-2222-3333-444444444444}"
+    _rezip(ins_fmu, bad_fmu, lambda n, d: d.replace(guid.encode(), other.encode()) if n == "modelDescription.xml" else d)
+    bad_ssp = tmp_path / "loop_bad.ssp"
+    _rezip(ssp, bad_ssp, lambda n, d: bad_fmu.read_bytes() if n == fmu_name else d)
+    with pytest.raises(SspError) as e:
+        master.prepare(bad_ssp)
+    msg = str(e.value)
+    assert fmu_name in msg and other in msg and guid in msg and "fmu_guid.txt" in msg

@@ -142,17 +142,23 @@ def build_fmu(script, name: str, dest=DEFAULT_DEST, packages: Iterable = PACKAGE
 
 def _patch_binaries(fmu_path: Path, name: str) -> None:
     """Rewrite the FMU zip with pythonfmu's exit-time use-after-free removed from its x86-64
-    Linux binary (sins_fmu.fmufix); every other entry is copied unchanged."""
+    Linux binary (sins_fmu.fmufix) and ``resources/fmu_guid.txt`` added (the GUID it was built
+    with, so that a model description from another build is detected: pythonfmu itself ignores
+    the GUID a host passes); every other entry is copied unchanged."""
+    import re
     import zipfile
 
     from sins_fmu.fmufix import PatchError, patch_finalize
+    from sins_fmu.master import GUID_FILE
 
     target = f"binaries/linux64/{name}.so"
     tmp = fmu_path.with_name(fmu_path.name + ".patch")
     with zipfile.ZipFile(fmu_path) as zin:
-        if target not in zin.namelist():
-            return
+        guid = re.search(rb'\sguid="([^"]+)"', zin.read("modelDescription.xml"))
+        if guid is None:
+            raise BuildError(f"{name}: modelDescription.xml has no guid")
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+            zout.writestr(f"resources/{GUID_FILE}", guid.group(1).decode() + "\n")
             for info in zin.infolist():
                 data = zin.read(info)
                 if info.filename == target:

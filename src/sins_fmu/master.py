@@ -58,6 +58,7 @@ MAX_ABS_BASIS = ("maximum |error| over the recorded rows (every output_interval_
 
 _CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
 _VR = ctypes.c_uint
+GUID_FILE = "fmu_guid.txt"  # written by sins_fmu.build: the GUID the FMU was built with
 
 
 # --------------------------------------------------------------------------------------------
@@ -170,6 +171,11 @@ def prepare(ssp_path, ssv: Iterable = (), sets: Iterable[str] = (), stop_time=No
                                f"description ({e})") from None
             if md.fmiVersion != "2.0" or md.coSimulation is None:
                 raise SspError(f"{ssp_path}: {comp.source} is not an FMI 2.0 co-simulation FMU")
+            built = unzipdir / "resources" / GUID_FILE
+            if built.is_file() and built.read_text().strip() != md.guid:
+                raise SspError(f"{ssp_path}: {comp.source}: modelDescription.xml has guid {md.guid} but "
+                               f"the FMU's binary and resources were built for {built.read_text().strip()} "
+                               f"(resources/{GUID_FILE}): a model description from another build")
             variables = {v.name: v for v in md.modelVariables}
             for con in comp.connectors:
                 var = variables.get(con.name)
