@@ -64,4 +64,4 @@ def njit(fn):
     """``numba.njit(cache=True)`` when compilation is enabled, else ``fn`` itself."""
     if not ENABLED:
         return fn
-    return numba.njit(cache=True, nogil=True)(fn)
+    return numba.njit(cache=True)(fn)

@@ -46,17 +46,12 @@ def quat_axis(axis, angle):
 def quat_to_dcm(q):
     """Rotation matrix C(q), shape (..., 3, 3)."""
     q0, q1, q2, q3 = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    c = np.empty(q.shape[:-1] + (3, 3))
-    c[..., 0, 0] = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
-    c[..., 0, 1] = 2.0 * (q1 * q2 - q0 * q3)
-    c[..., 0, 2] = 2.0 * (q1 * q3 + q0 * q2)
-    c[..., 1, 0] = 2.0 * (q1 * q2 + q0 * q3)
-    c[..., 1, 1] = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
-    c[..., 1, 2] = 2.0 * (q2 * q3 - q0 * q1)
-    c[..., 2, 0] = 2.0 * (q1 * q3 - q0 * q2)
-    c[..., 2, 1] = 2.0 * (q2 * q3 + q0 * q1)
-    c[..., 2, 2] = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
-    return c
+    # stacked along a new last axis, then reshaped: contiguous writes (much faster than c[..., i, j])
+    c = np.stack((q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2.0 * (q1 * q2 - q0 * q3), 2.0 * (q1 * q3 + q0 * q2),
+                  2.0 * (q1 * q2 + q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, 2.0 * (q2 * q3 - q0 * q1),
+                  2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3),
+                 axis=-1)
+    return c.reshape(np.shape(q0) + (3, 3))
 
 
 def dcm_to_quat(c):

@@ -245,38 +245,46 @@ class Track:
 
 def _kinematics(track, t):
     """Body rates and specific force at times ``t`` with the frames they come from:
-    (h, c_te, q_te, q_bt, r_t, v_t, omega_ib_b, f_b). The increments need only omega and f."""
+    (h, q_te, q_bt, r_t, v_t, omega_ib_b, f_b). The increments need only omega and f."""
     p = track.p
     sig, sd, sdd, h, hd, hdd = track.path(t)
     psi, psid, th, thd, ga, gad = track.rocking(t)
     rho = p.earth_radius_m + h
     q_te = quat_mul(track.q_t0e, quat_axis(3, -sig))
     q_bt = quat_mul(quat_mul(quat_axis(2, psi), quat_axis(3, th)), quat_axis(1, ga))
-    c_te = quat_to_dcm(q_te)
     c_bt = quat_to_dcm(q_bt)
     U = p.earth_rate_radps
-    u_t = U * c_te[:, 2, :]                      # Earth rate in T axes: C_e^T (0, 0, U)
+    # Earth rate in T axes: C_e^T (0, 0, U), the third row of C(q_te) (as quat_to_dcm forms it)
+    q0, q1, q2, q3 = q_te[..., 0], q_te[..., 1], q_te[..., 2], q_te[..., 3]
+    u_t = U * np.stack((2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3),
+                       axis=-1)
     # relative rate body/T in T axes from the Euler-Krylov rates (docs/conventions.md)
     sp, cp, st, ct = np.sin(psi), np.cos(psi), np.sin(th), np.cos(th)
     w_tb = np.stack((thd * sp + gad * ct * cp, psid + gad * st, thd * cp - gad * ct * sp), axis=-1)
     w_et = np.stack((0 * sd, 0 * sd, -sd), axis=-1)
     omega_t = u_t + w_et + w_tb
-    omega_b = np.einsum("nji,nj->ni", c_bt, omega_t)
+    omega_b = _transpose_times(c_bt, omega_t)
     # kinematics in T axes (forward, up, right): r = rho u
     r_t = np.stack((0 * rho, rho, 0 * rho), axis=-1)
     v_t = np.stack((rho * sd, hd, 0 * rho), axis=-1)
     a_t = np.stack((2 * hd * sd + rho * sdd, hdd - rho * sd * sd, 0 * rho), axis=-1)
     a_i = a_t + 2.0 * np.cross(u_t, v_t) + np.cross(u_t, np.cross(u_t, r_t))
     f_t = a_i + np.stack((0 * rho, track.mu / rho ** 2, 0 * rho), axis=-1)
-    f_b = np.einsum("nji,nj->ni", c_bt, f_t)
-    return h, c_te, q_te, q_bt, r_t, v_t, omega_b, f_b
+    f_b = _transpose_times(c_bt, f_t)
+    return h, q_te, q_bt, r_t, v_t, omega_b, f_b
+
+
+def _transpose_times(c, v):
+    """C^T v per row (n, 3, 3) x (n, 3), summed in the order j = 0, 1, 2 (as einsum "nji,nj->ni")."""
+    return c[:, 0, :] * v[:, 0:1] + c[:, 1, :] * v[:, 1:2] + c[:, 2, :] * v[:, 2:3]
 
 
 def truth(track, t):
     """Reference state at times ``t`` (array): dict of arrays (names as the Trajectory FMU outputs)."""
     p = track.p
     t = np.atleast_1d(np.asarray(t, dtype=float))
-    h, c_te, q_te, q_bt, r_t, v_t, omega_b, f_b = _kinematics(track, t)
+    h, q_te, q_bt, r_t, v_t, omega_b, f_b = _kinematics(track, t)
+    c_te = quat_to_dcm(q_te)
     q_be = quat_mul(q_te, q_bt)
     r_e = np.einsum("nij,nj->ni", c_te, r_t)
     v_e = np.einsum("nij,nj->ni", c_te, v_t)
