@@ -186,9 +186,14 @@ def test_record_inside_the_ssp_and_cli(real_ssp, tmp_path, monkeypatch, capsys):
     ssp = tmp_path / "pb.ssp"
     shutil.copy(real_ssp / "ssp" / "playback.ssp", ssp)
     add_resources(ssp, [tmp_path / "rec.csv"])
+    import tempfile
+    tmpd = tmp_path / "tmpd"
+    tmpd.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmpd))
     assert cli.main(["run", str(ssp), "--ssv", "rec.ins.ssv", "--set",
                      "ImuPlayback.file=resources/rec.csv", "--out", "out", "--no-progress",
                      "--output-interval", "0.5"]) == 0
+    assert not list(tmpd.glob("sins_rec_*"))              # the record's copy is removed after the run
     out = capsys.readouterr().out
     assert "playback: " in out and "recorded values pass through" in out
     r = load_result(tmp_path / "out" / "result.csv")

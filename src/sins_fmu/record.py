@@ -293,6 +293,17 @@ def plot_navigation(result, path, title=""):
 def playback_run(ssp_path, vals, ssv=(), sets=(), stop_time=None, out_dir=None,
                  output_interval_s=1.0, step_s=None, progress=True, plots=True) -> dict:
     """``master.run`` for a playback system, then truth errors / plots (module docstring)."""
+    try:
+        return _playback_run(ssp_path, vals, ssv, sets, stop_time, out_dir, output_interval_s, step_s, progress,
+                             plots)
+    finally:
+        if vals.get("_record_bytes_from_ssp"):     # the record copied out of the .ssp for reading
+            import shutil
+
+            shutil.rmtree(Path(vals["_path"]).parent, ignore_errors=True)
+
+
+def _playback_run(ssp_path, vals, ssv, sets, stop_time, out_dir, output_interval_s, step_s, progress, plots):
     from . import master
     from .results import load_result, write_json
 
