@@ -141,8 +141,9 @@ def test_resume_recomputes_only_missing_and_partial_runs(local_direct, loop_ssp,
 
 def test_interrupted_batch_resumes_without_recomputing(loop_ssp, tmp_path, client):
     out = tmp_path / "intr"
+    # runs long enough (~0.5 s each with the compiled kernels) that the interrupt lands mid-batch
     cmd = [sys.executable, "-m", "sins_fmu", "batch", str(loop_ssp), "--runner", "direct", "--seeds", "6",
-           "--stop-time", "10", "--workers", "1", "--out", str(out), "--no-progress"]
+           "--stop-time", "200", "--workers", "1", "--out", str(out), "--no-progress"]
     env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -161,7 +162,7 @@ def test_interrupted_batch_resumes_without_recomputing(loop_ssp, tmp_path, clien
     assert all((d / "summary.json").is_file() for d in done if not d.name.startswith("."))
     n_done = len([d for d in done if not d.name.startswith(".")])
     assert 1 <= n_done < 6
-    s = B.batch(loop_ssp, range(1, 7), out, runner="direct", stop_time=10.0, progress=False, client=client)
+    s = B.batch(loop_ssp, range(1, 7), out, runner="direct", stop_time=200.0, progress=False, client=client)
     assert len(s["computed"]) == 6 - n_done and s["reused"] == n_done and s["ok"] == 6
 
 
