@@ -5,10 +5,12 @@ interpreter once and neutralises pythonfmu 0.7.0's exit-time use-after-free (hos
 
 * its final outputs equal our fmpy master's bit for bit (same Gauss-Seidel order and time grid);
 * 50 consecutive runs of all three FMUs exit 0 with nothing on stderr about the heap;
-* 100 instantiate/run/free/unload cycles in one process: no crash, and RSS growth over the last
-  50 cycles < 4 MB. NOT flat: pythonfmu 0.7.0 leaks a re-executed copy of each slave class per
-  fmi2Instantiate (host/README.md); fmu_adapter.base shares the copies' data, which cut the growth
-  from ~135 kB to ~55 kB per cycle of three FMUs (6.7 MB -> 2.5-3.3 MB over 50 cycles).
+* 100 instantiate/run/free/unload cycles in one process: no crash, and no memory growth over the
+  last 50 cycles: the low RSS of cycles 91-100 exceeds that of cycles 41-50 by < 512 kB (measured
+  64-100 kB, i.e. < 2 kB per cycle, allocator warm-up that levels off; host/README.md). The
+  minimum of ten cycles is compared because single RSS samples swing by +-1 MB (pymalloc arenas,
+  glibc heap). Before the fixes in fmu_adapter.base (pythonfmu 0.7.0 leaked a re-executed copy of
+  each slave class per fmi2Instantiate, instances waited for the cyclic GC) it was 2.0-4.9 MB.
 
 Skipped only when there is no C compiler.
 """
@@ -104,7 +106,7 @@ def test_hundred_instantiate_free_cycles(built, ssp_dir):
     assert r.returncode == 0, r.stderr[-3000:]
     rss = [int(line.split()[3]) for line in r.stdout.splitlines() if line.startswith("cycle ")]
     assert len(rss) == 100
-    growth = rss[99] - rss[49]
+    growth = min(rss[90:100]) - min(rss[40:50])
     print(f"C host 100 cycles: RSS {rss[0]} kB after cycle 1, {rss[49]} kB after 50, "
-          f"{rss[99]} kB after 100 (+{growth} kB over the last 50)")
-    assert growth < 4096, rss
+          f"{rss[99]} kB after 100; low of cycles 91-100 vs 41-50: {growth:+d} kB")
+    assert growth < 512, rss  # was 2.0-4.9 MB before the fixes

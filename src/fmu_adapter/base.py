@@ -58,7 +58,9 @@ import math
 import pickle
 import re
 import sys
+import threading
 import traceback
+import weakref
 from abc import abstractmethod
 from dataclasses import dataclass
 from functools import partial
@@ -67,6 +69,7 @@ from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Slave, Integer, Real, String
+from pythonfmu import __version__ as _PYTHONFMU_VERSION
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 
 _DEG = 180.0 / math.pi
@@ -203,6 +206,14 @@ def _selector(idx: list):
     return np.array(idx, dtype=np.intp)
 
 
+def _get_via(ref, name):
+    return ref().value(name)
+
+
+def _set_via(ref, name, value):
+    ref()._set_value(name, value)
+
+
 def _esc(msg: str) -> str:
     return msg.replace("%", "%%")  # the FMI logger treats the message as a printf format
 
@@ -221,8 +232,90 @@ class FmuTypeError(FmuError, TypeError):
 
 try:  # used to balance the wrapper's extra DECREFs on the fatal path (see module docstring)
     _incref = ctypes.PYFUNCTYPE(None, ctypes.py_object)(("Py_IncRef", ctypes.pythonapi))
+    _decref = ctypes.PYFUNCTYPE(None, ctypes.py_object)(("Py_DecRef", ctypes.pythonapi))
 except Exception:  # pragma: no cover - embedded interpreter without exported symbols
-    _incref = None
+    _incref = _decref = None
+
+
+def reexecuted_by_pythonfmu(module_globals: dict, module_locals: dict) -> bool:
+    """True if pythonfmu is re-executing the calling slave script (see below), False on its import.
+
+    pythonfmu 0.7.0 (``findClass`` in PySlaveInstance.cpp) finds the model class on every
+    fmi2Instantiate by importing the slave module (a no-op after the first time), then executing
+    the script's text *again*, with the module's dict as globals and a fresh dict as locals, and
+    taking the class with the deepest MRO among the *types* bound in those locals. For each such
+    type it leaks a list of its MRO and, per MRO entry, the entry's repr and the repr's UTF-8
+    bytes, plus the bytes of the class name; then it asks the module for the class by that name
+    and Py_DECREFs the module dict, which it only borrowed. A slave script that defines its class
+    thus leaks a copy of the whole class per instantiation (whose functions hold the references
+    to the module dict that kept this over-release from freeing it); one that imports the class
+    still leaks ~0.9 kB (the MRO list and the strings).
+
+    So a sins-fmu slave script is thin and binds no type when it is re-executed::
+
+        from fmu_adapter.base import reexecuted_by_pythonfmu
+        if not reexecuted_by_pythonfmu(globals(), locals()):
+            from fmu_adapter import check_bundle
+            from ins_bundle_id import BUNDLE_HASH
+            check_bundle(BUNDLE_HASH)
+            from ins_model import Ins  # the model, in a module of its own
+
+    On the re-execution this function adds the reference to the module dict that findClass is
+    about to take away, and binds the model class in the module under the name ``""``: with no
+    type in the locals, that is the name findClass looks up. Net effect: the re-execution
+    allocates and leaks nothing. (Should a later pythonfmu stop over-releasing, the extra
+    reference only keeps the module dict alive, as sys.modules does anyway.) It also notes the
+    ``sys.path`` entry pythonfmu inserted just before, for :meth:`SpecSlave.__init__`.
+
+    Recognised by its fingerprint: locals that are not the globals, globals that are the dict of
+    ``sys.modules[__name__]``, and code compiled under the file name ``__name__`` (pythonfmu's
+    ``Py_CompileString(text, moduleName)``); anything else (the import, the FMU builder's
+    exec_module) returns False and changes nothing.
+    """
+    name = module_globals.get("__name__")
+    module = sys.modules.get(name) if isinstance(name, str) else None
+    if (module_locals is module_globals or module is None or vars(module) is not module_globals
+            or sys._getframe(1).f_code.co_filename != name):
+        return False
+    if "" not in module_globals:
+        found = [v for v in module_globals.values()
+                 if isinstance(v, type) and issubclass(v, Fmi2Slave)
+                 and not getattr(v, "__abstractmethods__", None)]
+        if found:  # the one with the deepest MRO, as findClass and pythonfmu's builder pick it
+            module_globals[""] = max(found, key=lambda c: len(c.__mro__))
+    if _incref is not None:
+        _incref(module_globals)
+    else:  # pragma: no cover - no Py_IncRef through ctypes: hold the reference in a list instead
+        _REEXEC_REFS.append(module_globals)
+    if sys.path and isinstance(sys.path[0], str):
+        _INSERTED_PATH[threading.get_ident()] = sys.path[0]
+    return True
+
+
+_REEXEC_REFS: list = []
+#: thread -> the str pythonfmu inserted at sys.path[0] in the fmi2Instantiate running on it
+_INSERTED_PATH: dict = {}
+
+
+def _drop_repeated_path_entry():
+    """pythonfmu inserts the resources folder at sys.path[0] on every fmi2Instantiate, as a str
+    it never releases (PyList_Insert(path, 0, PyUnicode_FromString(...))): remove the repeats,
+    so that instantiate/free cycles grow neither sys.path nor the heap.
+
+    The str inserted by *this* instantiation (noted by reexecuted_by_pythonfmu) is replaced at
+    sys.path[0] by the older equal entry taken from further down, and its leaked reference is
+    dropped, but only if exactly that one reference is left; anything else is just de-duplicated.
+    """
+    new = _INSERTED_PATH.pop(threading.get_ident(), None)
+    if new is not None and sys.path and sys.path[0] is new and sys.path.count(new) > 1:
+        sys.path[0] = sys.path.pop(sys.path.index(new, 1))  # same order, the older object
+        # references left: pythonfmu's leaked one, `new`, getrefcount's argument (only trusted
+        # for the version whose leak was read: a later one might release the str itself later)
+        if _decref is not None and _PYTHONFMU_VERSION == "0.7.0" and sys.getrefcount(new) == 3:
+            _decref(new)
+    del new
+    while sys.path and sys.path.count(sys.path[0]) > 1:
+        del sys.path[len(sys.path) - 1 - sys.path[::-1].index(sys.path[0])]
 
 
 class _Absent:
@@ -245,6 +338,9 @@ class SpecSlave(Fmi2Slave):
     #: deep-copied (pickled when serialized) together with the stores in one go, so objects shared
     #: between them stay shared. None (the default): not declared, canGetAndSetFMUstate="false".
     STATE_ATTRS: Optional[tuple] = None
+    #: the slave script (pythonfmu's entry module) that exposes this class, when the class itself
+    #: lives in a model module of its own; names the class in FMU states (default: its module)
+    SLAVE_MODULE: Optional[str] = None
 
     IDX: dict = {}
     IIDX: dict = {}
@@ -256,7 +352,9 @@ class SpecSlave(Fmi2Slave):
         # pythonfmu 0.7.0 (findClass in PySlaveInstance.cpp) re-executes the slave script on
         # every fmi2Instantiate with a fresh locals dict, only to find the class name, and leaks
         # that copy of the class (its MRO list is never released): ~45 kB per instantiation.
-        # The class it instantiates is the module's own. A copy defined in such a re-execution
+        # The sins-fmu slave scripts are thin and define no class then (reexecuted_by_pythonfmu).
+        # For a script that does define its class (test stubs, other slaves), the class it
+        # instantiates is the module's own: a copy defined in such a re-execution
         # (module-level frame whose locals are not its globals) shares the original's data
         # (VARIABLES, compiled tables) instead of holding new ones; it stays usable for module
         # code after the class statement, and its functions keep the references to the module
@@ -321,10 +419,7 @@ class SpecSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         cls = type(self)
-        # pythonfmu inserts the resources folder at sys.path[0] on every fmi2Instantiate: drop
-        # the repeats so that instantiate/free cycles do not grow sys.path
-        while sys.path and sys.path.count(sys.path[0]) > 1:
-            del sys.path[len(sys.path) - 1 - sys.path[::-1].index(sys.path[0])]
+        _drop_repeated_path_entry()
         self.description = cls.DESCRIPTION or None
         if cls.DEFAULT_EXPERIMENT:
             d = cls.DEFAULT_EXPERIMENT
@@ -339,6 +434,10 @@ class SpecSlave(Fmi2Slave):
         self._initialized = False
         self._step_failed = ""  # latched on_step failure: internal state may be inconsistent
         self._in_hook = False   # inside on_initialize/on_step (not directly called by the wrapper)
+        # pythonfmu's variable objects reach the instance through a weak reference: with bound
+        # methods they would form a reference cycle per variable, and a freed instance would
+        # wait for the cyclic GC (in a C host: RSS grew by ~1 MB per 20 cycles of three FMUs)
+        me = weakref.ref(self)
         for vr, var in enumerate(cls.VARIABLES):
             sv = _PYFMU_TYPES[var.type](
                 var.name,
@@ -346,8 +445,8 @@ class SpecSlave(Fmi2Slave):
                 variability=Fmi2Variability[var.variability],
                 initial=Fmi2Initial[var.initial] if var.initial else None,
                 description=var.description or None,
-                getter=partial(self.value, var.name),
-                setter=partial(self._set_value, var.name),
+                getter=partial(_get_via, me, var.name),
+                setter=partial(_set_via, me, var.name),
             )
             self.register_variable(sv, nested=False)
             assert sv.value_reference == vr
@@ -574,7 +673,8 @@ class SpecSlave(Fmi2Slave):
     _STATE_MAGIC = "sins-fmu-state-1"
 
     def _state_key(self) -> str:
-        return f"{type(self).__module__}.{type(self).__qualname__}"
+        cls = type(self)
+        return f"{cls.SLAVE_MODULE or cls.__module__}.{cls.__qualname__}"
 
     def _get_fmu_state(self):
         try:

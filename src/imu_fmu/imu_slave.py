@@ -1,54 +1,13 @@
-"""IMU FMU: the sensor block between the trajectory and the INS (sins_core.imu).
+"""pythonfmu entry point of the IMU FMU (``fmus/Imu.fmu``); the model is ``imu_model.Imu``.
 
-Ports per axis (body x forward, y up, z right): the rate and specific-force samples at the
-communication point and their integrals over the last step (angle and velocity increments).
-Error terms and signs: sins_core/imu.py; defaults are the paper's values (DIGEST.md), the noise
-is set inside the paper's per-sample standard-deviation range at 100 Hz.
+Thin on purpose: pythonfmu 0.7.0 re-executes this file on every fmi2Instantiate and leaks what
+the re-execution binds; re-executed, it binds no class (fmu_adapter.base.reexecuted_by_pythonfmu).
 """
-import math
+from fmu_adapter.base import reexecuted_by_pythonfmu
 
-import numpy as np
+if not reexecuted_by_pythonfmu(globals(), locals()):
+    from fmu_adapter import check_bundle
+    from imu_bundle_id import BUNDLE_HASH
 
-from fmu_adapter import SpecSlave, Var, check_bundle
-from imu_bundle_id import BUNDLE_HASH
-
-check_bundle(BUNDLE_HASH)
-
-from sins_core import imu  # noqa: E402
-
-_XYZ = imu.AXES
-_SIG = ([("omega_ib_b_{}_radps", "rad/s", "deg/s", "angular rate vs inertial space, body {}")]
-        + [("f_b_{}_mps2", "m/s2", None, "specific force, body {}")]
-        + [("dtheta_{}_rad", "rad", None, "angle increment (integral of the rate) over the last step, body {}")]
-        + [("dv_{}_mps", "m/s", None, "velocity increment (integral of f) over the last step, body {}")])
-_PARAMS = imu.PARAMETERS
-
-
-class Imu(SpecSlave):
-    DESCRIPTION = ("Strapdown IMU with deterministic sensor errors and Allan-variance noise: true rates, "
-                   "specific forces and increments in, measured ones out")
-    DEFAULT_EXPERIMENT = dict(start=0.0, stop=14000.0, step=0.01)
-    STATE_ATTRS = ("model", "_in", "_out")  # FMU state: the whole ImuModel (generators, noise states)
-    UNITS = {"rad/sqrt(s)": None, "m/s/sqrt(s)": None, "rad/s/sqrt(s)": None, "m/s2/sqrt(s)": None}
-    DISPLAY_UNITS = {"deg/sqrt(h)": ("rad/sqrt(s)", 180.0 / math.pi * 60.0)}
-    VARIABLES = tuple(
-        [Var("seed", "Integer", "parameter", start=1, min=0, max=2 ** 31 - 1,
-             description="seed of this instance's random generator: the same seed gives bit-identical noise")]
-        + [Var(n, "Real", "parameter", start=v, unit=u, display_unit=du, description=d, min=lo)
-           for n, u, du, d, v, lo in _PARAMS]
-        + [Var("in_" + n.format(a), "Real", "input", start=0.0, unit=u, display_unit=du,
-               description="true " + d.format(a)) for n, u, du, d in _SIG for a in _XYZ]
-        + [Var(n.format(a), "Real", "output", start=0.0, unit=u, display_unit=du,
-               description="measured " + d.format(a)) for n, u, du, d in _SIG for a in _XYZ]
-    )
-
-    def on_initialize(self):
-        self.model = imu.ImuModel(imu.errors_from_parameters(self.value), self.value("seed"))
-        self._in = self.span("in_omega_ib_b_x_radps", "in_dv_z_mps")
-        self._out = self.span("omega_ib_b_x_radps", "dv_z_mps")
-        x = self.r[self._in]
-        w, f = self.model.start(x[0:3], x[3:6])
-        self.r[self._out] = np.concatenate((w, f, np.zeros(6)))
-
-    def on_step(self, t, h):
-        self.model.step_into(self.r[self._in], h, self.r[self._out])
+    check_bundle(BUNDLE_HASH)
+    from imu_model import Imu  # noqa: F401  (after the bundle check, on purpose)

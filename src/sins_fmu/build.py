@@ -1,10 +1,11 @@
 """Build the FMUs (``fmus/Trajectory.fmu``, ``fmus/Imu.fmu``, ``fmus/Ins.fmu``) with pythonfmu.
 
-Each FMU bundles ``src/sins_core``, ``src/fmu_adapter`` (without ``__pycache__``) and a generated
-``<name>_bundle_id.py`` holding the content hash of those two packages (see
+Each FMU bundles ``src/sins_core``, ``src/fmu_adapter`` (without ``__pycache__``), its model module
+(``MODELS``: the slave script itself is thin, see :func:`fmu_adapter.base.reexecuted_by_pythonfmu`)
+and a generated ``<name>_bundle_id.py`` holding the content hash of those two packages (see
 :mod:`fmu_adapter.bundle`); its Linux binary gets the fix of pythonfmu's exit-time heap
 corruption (:mod:`sins_fmu.fmufix`). An FMU is rebuilt only if it is missing or older than one of its
-sources (slave script, bundled packages, this file), or with ``force``. It is written to a
+sources (slave script, model module, bundled packages, this file), or with ``force``. It is written to a
 temporary file, validated with fmpy and only then renamed, so a failed build leaves the old FMU
 (or none) in place.
 
@@ -32,6 +33,14 @@ SLAVES = {
     "Imu": SRC / "imu_fmu" / "imu_slave.py",
     "Ins": SRC / "ins_fmu" / "ins_slave.py",
     "ImuPlayback": SRC / "imu_fmu" / "playback_slave.py",  # recorded data in place of Imu
+}
+#: model class name -> the module(s) next to the slave script that define the model class. Each
+#: has a name of its own (pythonfmu's FMUs share sys.modules); not covered by the bundle hash.
+MODELS = {
+    "Trajectory": (SRC / "trajectory_fmu" / "trajectory_model.py",),
+    "Imu": (SRC / "imu_fmu" / "imu_model.py",),
+    "Ins": (SRC / "ins_fmu" / "ins_model.py",),
+    "ImuPlayback": (SRC / "imu_fmu" / "playback_model.py",),
 }
 PACKAGES = (SRC / "sins_core", SRC / "fmu_adapter")
 
@@ -85,9 +94,10 @@ def _isolated_imports(extra_path: list, module_names: list, packages: list):
 
 
 def build_fmu(script, name: str, dest=DEFAULT_DEST, packages: Iterable = PACKAGES,
-              force: bool = False) -> Path:
+              force: bool = False, modules: Optional[Iterable] = None) -> Path:
     """Build ``dest/<name>.fmu`` from ``script`` (whose model class must be ``name``), bundling the
-    package directories ``packages`` and ``<name.lower()>_bundle_id.py``; return its path."""
+    package directories ``packages``, the single-file ``modules`` the script imports (default:
+    ``MODELS[name]``, none for other names) and ``<name.lower()>_bundle_id.py``; return its path."""
     _ensure_src_on_path()
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
@@ -98,11 +108,12 @@ def build_fmu(script, name: str, dest=DEFAULT_DEST, packages: Iterable = PACKAGE
 
     script, dest = Path(script).resolve(), Path(dest)
     packages = [Path(p).resolve() for p in packages]
+    modules = [Path(m).resolve() for m in (MODELS.get(name, ()) if modules is None else modules)]
     fmu = dest / f"{name}.fmu"
-    for p in [script, *packages]:
+    for p in [script, *packages, *modules]:
         if not p.exists():
             raise BuildError(f"{name}: missing source {p}")
-    if not force and not _needs_build(fmu, [script, *packages, Path(__file__)]):
+    if not force and not _needs_build(fmu, [script, *packages, *modules, Path(__file__)]):
         log.info("%s is up to date", fmu)
         return fmu
 
@@ -120,12 +131,14 @@ def build_fmu(script, name: str, dest=DEFAULT_DEST, packages: Iterable = PACKAGE
         id_file.parent.mkdir()
         id_file.write_text(bundle.bundle_id_source(digest, [p.name for p in packages]))
 
-        # the builder imports the slave here: it needs the packages' parents and the id module
-        extra = [id_file.parent, *{p.parent for p in packages}]
-        with _isolated_imports(extra, [script.stem, id_module], [p.name for p in packages]), \
+        # the builder imports the slave here: it needs the packages' parents, the model modules
+        # and the id module
+        extra = [id_file.parent, *{p.parent for p in packages}, *{m.parent for m in modules}]
+        with _isolated_imports(extra, [script.stem, id_module, *(m.stem for m in modules)],
+                               [p.name for p in packages]), \
                 atomic_path(fmu, suffix=".fmu") as part:
             try:
-                FmuBuilder.build_FMU(script, dest=part, project_files=[*staged, id_file])
+                FmuBuilder.build_FMU(script, dest=part, project_files=[*staged, id_file, *modules])
             except Exception as e:
                 raise BuildError(f"{name}: pythonfmu failed to build {script}: {e}") from e
             _patch_binaries(part, name)

@@ -1,0 +1,114 @@
+"""INS FMU: the paper's switching strapdown mechanization (sins_core.ins) as a thin adapter.
+
+Inputs are the IMU's samples at t + h and increments over [t, t + h] (docs/architecture.md) and
+the altitude aid. The samples at the start time are taken from the inputs set before
+exitInitializationMode (masters propagate connections during initialization).
+
+The model class; the FMU's pythonfmu entry point is the thin ``ins_slave.py``, which imports it
+after the bundle check (see fmu_adapter.base.reexecuted_by_pythonfmu).
+"""
+import math
+
+import numpy as np
+
+from fmu_adapter import SpecSlave, Var
+from sins_core import ins  # imported by ins_slave after its bundle check
+
+_D = ins.InsParams()
+_R = math.pi
+_PARAMS = (
+    ("earth_radius_m", "m", None, "radius of the spherical Earth", 1.0, None),
+    ("earth_rate_radps", "rad/s", "deg/h", "Earth rotation rate U", None, None),
+    ("g0_mps2", "m/s2", None, "gravitation at the sphere's surface", 1e-6, None),
+    ("lat0_rad", "rad", "deg", "initial latitude (known during alignment)", -_R / 2, _R / 2),
+    ("lon0_rad", "rad", "deg", "initial longitude", -4 * _R, 4 * _R),
+    ("alt0_m", "m", None, "initial altitude", -1.0e5, 1.0e7),
+    ("psi0_rad", "rad", "deg", "initial heading estimate (Euler-Krylov, counter-clockwise from north)", None, None),
+    ("theta0_rad", "rad", "deg", "initial pitch estimate", -_R / 2, _R / 2),
+    ("gamma0_rad", "rad", "deg", "initial roll estimate", None, None),
+    ("v_north0_mps", "m/s", None, "initial north velocity (navigation from a moving start, align_end_s = 0)", -1.0e4, 1.0e4),
+    ("v_east0_mps", "m/s", None, "initial east velocity", -1.0e4, 1.0e4),
+    ("v_up0_mps", "m/s", None, "initial vertical velocity", -1.0e4, 1.0e4),
+    ("align_end_s", "s", None, "end of the initial alignment (object stationary before it); 0: start in navigation", 0.0, None),
+    ("align_level_s", "s", None, "end of the levelling phase of the alignment (gyrocompassing after it)", 0.0, None),
+    ("level_time_constant_s", "s", None, "time constant of the levelling loops (phase 1)", 1e-3, None),
+    ("align_time_constant_s", "s", None, "time constant of the gyrocompass loop (phase 2)", 1e-3, None),
+    ("lat_to_quat_rad", "rad", "deg", "|latitude| above which the quaternion algorithm is used", 0.0, _R / 2),
+    ("lat_vertical_switch_rad", "rad", "deg", "|latitude| above which the polar vertical correction (eq. 4) is used", 0.0, _R / 2),
+    ("pitch_to_quat_rad", "rad", "deg", "|pitch| above which the quaternion algorithm is used", 0.0, _R / 2),
+    ("switch_hysteresis_rad", "rad", "deg", "hysteresis of every switch back", 1e-9, 0.2),
+    ("euler_pitch_limit_rad", "rad", "deg", "Euler-only algorithm: |pitch| at which it stops as singular", 0.0, _R / 2),
+    ("euler_lat_limit_rad", "rad", "deg", "Euler-only algorithm: |latitude| at which it stops as singular", 0.0, _R / 2),
+    ("polar_veast_gain", "1", None, "weight of the v_zeta3 term in the polar form of eq. 4 (paper: v_zeta3 = 0)", 0.0, 1.0),
+    ("alt_loop_time_constant_s", "s", None, "time constant of the altitude-aided vertical channel", 1e-3, None),
+    ("rtol", "1", None, "Dormand-Prince relative tolerance", 1e-16, 1e-2),
+    ("atol", "rad", None, "Dormand-Prince absolute tolerance of the angle/quaternion states", 1e-18, 1e-2),
+    ("atol_vel_mps", "m/s", None, "Dormand-Prince absolute tolerance of velocity and altitude states", 1e-16, 1.0),
+    ("max_step_s", "s", None, "largest Dormand-Prince step", 1e-9, 10.0),
+)
+_XYZ = ("x", "y", "z")
+_INS = ([(f"omega_ib_b_{a}_radps", "rad/s", "deg/s", f"measured angular rate, body {a}, at t + h") for a in _XYZ]
+        + [(f"f_b_{a}_mps2", "m/s2", None, f"measured specific force, body {a}, at t + h") for a in _XYZ]
+        + [(f"dtheta_{a}_rad", "rad", None, f"angle increment over [t, t + h], body {a}") for a in _XYZ]
+        + [(f"dv_{a}_mps", "m/s", None, f"velocity increment over [t, t + h], body {a}") for a in _XYZ]
+        + [("alt_aid_m", "m", None, "altitude aid (barometric) holding the vertical channel")])
+_OUTS = (
+    [("lat_rad", "rad", "deg", "latitude"), ("lon_rad", "rad", "deg", "longitude"), ("alt_m", "m", None, "altitude")]
+    + [(f"r_e_{a}_m", "m", None, f"ECEF position, {a}") for a in _XYZ]
+    + [(f"v_e_{a}_mps", "m/s", None, f"velocity relative to the Earth, ECEF {a}") for a in _XYZ]
+    + [("v_north_mps", "m/s", None, "north velocity"), ("v_up_mps", "m/s", None, "vertical velocity"),
+       ("v_east_mps", "m/s", None, "east velocity")]
+    + [(f"q_be_{i}", "1", None, f"body-to-ECEF attitude quaternion, component {i} (scalar first)") for i in range(4)]
+    + [("psi_rad", "rad", "deg", "true heading psi (Euler-Krylov, counter-clockwise from north)"),
+       ("theta_rad", "rad", "deg", "pitch theta"), ("gamma_rad", "rad", "deg", "roll gamma"),
+       ("psi_free_rad", "rad", "deg", "heading relative to the computing trihedron (free azimuth in the Euler form)")]
+)
+_INT_OUTS = (("algorithm_active", 1, "active algorithm: 1 Euler-Krylov, 2 quaternion"),
+             ("mode", 1, "mode: 1 initial alignment, 2 navigation"),
+             ("vertical_form", 0, "vertical correction (eq. 4): 0 n/a (Euler form), 1 first form, 2 polar form"),
+             ("status", 0, "0 ok; 1 the Euler-Krylov-only algorithm reached its singularity"),
+             ("substeps", 0, "Dormand-Prince steps taken in the last communication step"))
+
+
+class Ins(SpecSlave):
+    SLAVE_MODULE = "ins_slave"  # pythonfmu's entry point (FMU state key)
+    DESCRIPTION = ("Strapdown INS switching between Euler-Krylov and quaternion algorithms "
+                   "(pole crossing, loops); alignment by levelling and gyrocompassing; Schuler-tuned navigation")
+    DEFAULT_EXPERIMENT = dict(start=0.0, stop=14000.0, step=0.01)
+    STATE_ATTRS = ("core", "_in", "_out")  # FMU state: the whole InsCore, deep-copied (fmu_adapter.base)
+    VARIABLES = tuple(
+        [Var("algorithm", "String", "parameter", start="switching", choices=ins.ALGORITHMS,
+             description="switching (default): Euler-Krylov with quaternions near the poles and at high pitch; "
+                         "euler: Euler-Krylov only (stops at its singularity); quaternion: quaternion only")]
+        + [Var(n, "Real", "parameter", start=getattr(_D, n), unit=u, display_unit=du, description=d, min=lo, max=hi)
+           for n, u, du, d, lo, hi in _PARAMS]
+        + [Var(n, "Real", "input", start=0.0, unit=u, display_unit=du, description=d) for n, u, du, d in _INS]
+        + [Var(n, "Real", "output", start=0.0, unit=u, display_unit=du, description=d) for n, u, du, d in _OUTS]
+        + [Var(n, "Integer", "output", start=s, description=d) for n, s, d in _INT_OUTS]
+    )
+
+    def on_initialize(self):
+        values = {n: self.value(n) for n, *_ in _PARAMS}
+        p = ins.InsParams(algorithm=self.value("algorithm"), **values)
+        self.core = ins.InsCore(p, self.start_time)     # ValueError names the parameter
+        self._in = self.span("omega_ib_b_x_radps", "alt_aid_m")
+        self._out = self.span("lat_rad", "psi_free_rad")
+        x = self.r[self._in]
+        self.core.set_inputs0(x[0:3], x[3:6], x[12])
+        self._write()
+
+    def _write(self):
+        core = self.core
+        self.r[self._out] = core.outputs_array()
+        i, idx = self.i, self.IIDX
+        i[idx["algorithm_active"]], i[idx["mode"]] = core.form, core.mode
+        i[idx["vertical_form"]], i[idx["status"]], i[idx["substeps"]] = core.vertical_form, core.status, core.substeps
+
+    def on_step(self, t, h):
+        try:
+            self.core.step_packed(t, h, self.r[self._in])
+        finally:
+            self.i[self.IIDX["status"]] = self.core.status
+        for te, what in self.core.pop_events():
+            self.log(f"t = {te!r} s: {what}")
+        self._write()

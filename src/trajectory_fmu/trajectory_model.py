@@ -1,0 +1,106 @@
+"""Trajectory FMU: the exact reference motion of the paper's scenarios (sins_core.trajectory).
+
+Outputs after each step describe the instant t + h and, for the increments, the step [t, t + h].
+The truth is an explicit function of time, so it is computed in blocks of steps (vectorised) and
+served from the block; steps are identified as t_k = k h, the master's own time grid.
+
+The model class; the FMU's pythonfmu entry point is the thin ``trajectory_slave.py``, which imports it
+after the bundle check (see fmu_adapter.base.reexecuted_by_pythonfmu).
+"""
+import math
+
+import numpy as np
+
+from fmu_adapter import SpecSlave, Var
+from sins_core import trajectory  # imported by trajectory_slave after its bundle check
+
+_D = trajectory.TrajectoryParams()
+_PARAMS = (
+    ("earth_radius_m", "m", None, "radius of the spherical Earth", 1.0, None),
+    ("earth_rate_radps", "rad/s", "deg/h", "Earth rotation rate U", None, None),
+    ("g0_mps2", "m/s2", None, "gravitation at the sphere's surface (falls off as 1/r^2)", 1e-6, None),
+    ("lat0_rad", "rad", "deg", "start latitude", -math.pi / 2, math.pi / 2),
+    ("lon0_rad", "rad", "deg", "start longitude", -4 * math.pi, 4 * math.pi),
+    ("alt0_m", "m", None, "start (and cruise) altitude", -1.0e5, 1.0e7),
+    ("azimuth0_rad", "rad", "deg", "track direction at the start, counter-clockwise from north (0 = north)", None, None),
+    ("accel_start_s", "s", None, "start of the acceleration along the track", 0.0, None),
+    ("accel_mps2", "m/s2", None, "plateau acceleration", 1e-6, None),
+    ("cruise_speed_mps", "m/s", "km/h", "speed after the acceleration", 1e-6, None),
+    ("accel_ramp_s", "s", None, "half-cosine ramp time of the acceleration", 1e-6, None),
+    ("rock_start_s", "s", None, "start of the rocking", 0.0, None),
+    ("rock_ramp_s", "s", None, "fade-in time of the rocking amplitudes", 1e-6, None),
+    ("rock_psi_amp_rad", "rad", "deg", "heading rocking amplitude", None, None),
+    ("rock_psi_period_s", "s", None, "heading rocking period", 1e-6, None),
+    ("rock_theta_amp_rad", "rad", "deg", "pitch rocking amplitude", None, None),
+    ("rock_theta_period_s", "s", None, "pitch rocking period", 1e-6, None),
+    ("rock_gamma_amp_rad", "rad", "deg", "roll rocking amplitude", None, None),
+    ("rock_gamma_period_s", "s", None, "roll rocking period", 1e-6, None),
+    ("loop_start_s", "s", None, "start of the 360 deg pitch loop (>= 1e11 s: no loop)", 0.0, None),
+    ("loop_duration_s", "s", None, "duration of the loop", 1e-6, None),
+    ("loop_ramp_s", "s", None, "half-cosine ramp time of the loop's pitch rate", 1e-6, None),
+)
+_XYZ = ("x", "y", "z")
+_AX = {"x": "forward", "y": "up", "z": "right"}
+_OUTS = (
+    [("lat_rad", "rad", "deg", "latitude"), ("lon_rad", "rad", "deg", "longitude"), ("alt_m", "m", None, "altitude")]
+    + [(f"r_e_{a}_m", "m", None, f"ECEF position, {a}") for a in _XYZ]
+    + [(f"v_e_{a}_mps", "m/s", None, f"velocity relative to the Earth, ECEF {a}") for a in _XYZ]
+    + [(f"q_be_{i}", "1", None, f"body-to-ECEF attitude quaternion, component {i} (scalar first)") for i in range(4)]
+    + [("psi_rad", "rad", "deg", "heading psi (Euler-Krylov, counter-clockwise from north)"),
+       ("theta_rad", "rad", "deg", "pitch theta (Euler-Krylov)"), ("gamma_rad", "rad", "deg", "roll gamma (Euler-Krylov)")]
+    + [(f"omega_ib_b_{a}_radps", "rad/s", "deg/s", f"true angular rate vs inertial space, body {a} ({_AX[a]}), at t") for a in _XYZ]
+    + [(f"f_b_{a}_mps2", "m/s2", None, f"true specific force, body {a} ({_AX[a]}), at t") for a in _XYZ]
+    + [(f"dtheta_{a}_rad", "rad", None, f"integral of omega_ib_b {a} over the last step") for a in _XYZ]
+    + [(f"dv_{a}_mps", "m/s", None, f"integral of f_b {a} over the last step") for a in _XYZ]
+)
+
+
+class Trajectory(SpecSlave):
+    SLAVE_MODULE = "trajectory_slave"  # pythonfmu's entry point (FMU state key)
+    DESCRIPTION = ("Exact reference motion of the paper's scenarios: stationary alignment, rocking, "
+                   "acceleration to cruise, pole crossing along a meridian, optional 360 deg pitch loop")
+    DEFAULT_EXPERIMENT = dict(start=0.0, stop=14000.0, step=0.01)
+    STATE_ATTRS = ("track", "_out", "_block_k0", "_block_h", "_block")  # FMU state (fmu_adapter.base)
+    VARIABLES = tuple(
+        [Var(n, "Real", "parameter", start=getattr(_D, n), unit=u, display_unit=du,
+             description=d, min=lo, max=hi) for n, u, du, d, lo, hi in _PARAMS]
+        + [Var(n, "Real", "output", start=0.0, unit=u, display_unit=du, description=d) for n, u, du, d in _OUTS]
+    )
+    BLOCK = 512
+
+    def on_initialize(self):
+        values = {n: self.value(n) for n, *_ in _PARAMS}
+        self.track = trajectory.Track(trajectory.TrajectoryParams(**values))  # ValueError names the parameter
+        self._out = self.span("lat_rad", "dv_z_mps")
+        self._block_k0, self._block_h, self._block = -1, 0.0, None
+        self._write(trajectory.truth(self.track, [self.start_time]), 0, np.zeros(3), np.zeros(3))
+
+    def _write(self, tr, j, dth, dv):
+        row = np.concatenate(([tr["lat_rad"][j], tr["lon_rad"][j], tr["alt_m"][j]], tr["r_e"][j], tr["v_e"][j],
+                              tr["q_be"][j], [tr["psi_rad"][j], tr["theta_rad"][j], tr["gamma_rad"][j]],
+                              tr["omega_ib_b"][j], tr["f_b"][j], dth, dv))
+        self.r[self._out] = row
+
+    def _fill_block(self, k0, h):
+        ks = np.arange(k0, k0 + self.BLOCK)
+        ta, tb = ks * h, (ks + 1) * h
+        tr = trajectory.truth(self.track, tb)
+        dth, dv = trajectory.increments(self.track, ta, tb)
+        names = ("lat_rad", "lon_rad", "alt_m")
+        cols = [np.stack([tr[n] for n in names], axis=1), tr["r_e"], tr["v_e"], tr["q_be"],
+                np.stack([tr["psi_rad"], tr["theta_rad"], tr["gamma_rad"]], axis=1),
+                tr["omega_ib_b"], tr["f_b"], dth, dv]
+        self._block = np.concatenate(cols, axis=1)
+        self._block_k0, self._block_h = k0, h
+
+    def on_step(self, t, h):
+        k = round(t / h)
+        if abs(k * h - t) <= 1e-9 * h:
+            # on the master's grid t_k = k h: serve from (or refill) the precomputed block
+            if not (self._block_h == h and self._block_k0 <= k < self._block_k0 + self.BLOCK):
+                self._fill_block(k, h)
+            self.r[self._out] = self._block[k - self._block_k0]
+        else:
+            tr = trajectory.truth(self.track, [t + h])
+            dth, dv = trajectory.increments(self.track, [t], [t + h])
+            self._write(tr, 0, dth[0], dv[0])
