@@ -297,3 +297,49 @@ def test_mems_slice_bias_removal(real_ssp, tmp_path):
     raw, fixed = err[False]["horizontal_m"][-1], err[True]["horizontal_m"][-1]
     assert raw > 4 * fixed and fixed < 1.0, (raw, fixed)
     assert abs(err[True]["heading_deg"][-1]) < abs(err[False]["heading_deg"][-1])
+
+
+def test_playback_fmu_state_rollback(real_fmus, tmp_path):
+    """ImuPlayback's FMU state: save at step 30, play to step 160 (across output blocks), restore,
+    play again: every output bit-identical; the model description says canGetAndSetFMUstate."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from sins_fmu import fmulog
+
+    rng = np.random.default_rng(3)
+    rows = [HEAD] + [f"{k * 0.01!r}," + ",".join(repr(float(x)) for x in rng.normal(size=6)) + ",100.0\n"
+                     for k in range(400)]
+    f = tmp_path / "rand.csv"
+    f.write_text("".join(rows))
+    path = real_fmus["ImuPlayback"]
+    md = read_model_description(str(path))
+    assert md.coSimulation.canGetAndSetFMUstate
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier="ImuPlayback",
+                    instanceName="pb")
+    with fmulog.collecting():
+        fmu.instantiate(callbacks=fmulog.CALLBACKS, loggingOn=True)
+        fmu.setupExperiment(startTime=0.0, stopTime=3.0)
+        fmu.enterInitializationMode()
+        fmu.setString([vr["file"]], [str(f)])
+        fmu.exitInitializationMode()
+
+        def play(k0, k1):
+            rows = []
+            for k in range(k0, k1):
+                fmu.doStep(currentCommunicationPoint=k * 0.01, communicationStepSize=0.01)
+                rows.append(fmu.getReal(outs))
+            return np.array(rows)
+
+        play(0, 30)
+        state = fmu.getFMUstate()
+        first = play(30, 160)
+        fmu.setFMUstate(state)
+        again = play(30, 160)
+        fmu.freeFMUstate(state)
+        fmu.terminate()
+        fmu.freeInstance()
+    assert np.all(np.isfinite(first)) and np.ptp(first[:, 0]) > 0
+    np.testing.assert_array_equal(first, again)

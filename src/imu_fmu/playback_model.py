@@ -43,6 +43,9 @@ def _r(name, start, unit, description, lo=None, hi=None, du=None):
 
 class ImuPlayback(SpecSlave):
     SLAVE_MODULE = "playback_slave"  # pythonfmu's entry point (FMU state key)
+    # FMU state: the output block and the log flag; the Resampler (self.rs) is read-only after
+    # initialization, a function of the parameters and the file, so it is not copied
+    STATE_ATTRS = ("_out", "_alt_col", "offset", "_blk", "_said_h")
     DESCRIPTION = ("Recorded IMU data (CSV, npz, PSINS .imu/.mat) played back with the IMU FMU's "
                    "outputs; conservative resampling to the communication step")
     DEFAULT_EXPERIMENT = dict(start=0.0, stop=100.0, step=0.01)
