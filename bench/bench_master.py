@@ -1,0 +1,200 @@
+"""Speed and memory of the co-simulation, measured side by side in one run (issue: speed and scale).
+
+    .venv/bin/python bench/bench_master.py                 # everything (full run ~1 min)
+    .venv/bin/python bench/bench_master.py --full-stop 2000  # a shorter "full" run
+
+Prints, and writes to ``results/bench/bench.json``:
+  1. wall time and peak memory of the full pole-crossing run (1.4e4 s, 0.01 s step, the paper's
+     real sensor errors, 1 s output interval) through the SSP with our master (``sins-fmu run``
+     in a fresh process), with the resident memory sampled during the run (growth = last sample
+     minus the sample at 10 % of the run);
+  2. the FMI-call floor: three FMUs with the same ports whose ``do_step`` does nothing (the real
+     slave scripts with ``do_step`` replaced), stepped by the same loop, against the real ones;
+  3. fmpy's own ``simulate_ssp`` and our master on the same SSP over shortened runs (100 s and
+     300 s: simulate_ssp's cost per step grows with the length of the run);
+  4. the same navigation computation called directly, without FMI (sins_core.simulate).
+Each measurement runs in its own process, so none inherits another's compiled code or memory.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src"
+POLE = ROOT / "ssp" / "pole_crossing.ssp"
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2 ** 20
+
+
+def _peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+# ------------------------------------------------------------------ child-process measurements
+def child_full(stop: float, out: str) -> dict:
+    """One ``master.run`` of the pole crossing with RSS sampled every 0.5 s."""
+    import sins_core.ins  # noqa: F401  (what `sins-fmu run` imports before loading the FMUs)
+    from sins_fmu import master
+
+    samples, done = [], threading.Event()
+
+    def sampler(t0=time.perf_counter()):
+        while not done.wait(0.5):
+            samples.append((time.perf_counter() - t0, _rss_mb()))
+
+    th = threading.Thread(target=sampler, daemon=True)
+    th.start()
+    t = time.perf_counter()
+    s = master.run(POLE, stop_time=stop, out_dir=out, output_interval_s=1.0, progress=False, plots=False)
+    wall = time.perf_counter() - t
+    done.set()
+    th.join()
+    n = len(samples)
+    base = samples[n // 10][1] if n >= 10 else (samples[0][1] if samples else _rss_mb())
+    return {"wall_s": wall, "steps": s["steps"], "us_per_step": wall / s["steps"] * 1e6,
+            "peak_rss_mb": _peak_mb(), "rss_at_10pct_mb": base,
+            "rss_end_mb": samples[-1][1] if samples else _rss_mb(),
+            "rss_growth_mb": (samples[-1][1] - base) if samples else 0.0,
+            "final": s.get("final"), "status": s.get("status")}
+
+
+def child_profile(ssp: str, steps: int) -> dict:
+    import sins_core.ins  # noqa: F401
+    from sins_fmu import master
+
+    master.profile(ssp, n_steps=200)            # warm: compiled-kernel cache, first blocks
+    return master.profile(ssp, n_steps=steps)
+
+
+def child_simulate_ssp(stop: float) -> dict:
+    import sins_core.ins  # noqa: F401
+    from sins_fmu import master
+
+    t = time.perf_counter()
+    res = master.run_simulate_ssp(POLE, stop_time=stop, step=0.01)
+    return {"wall_s": time.perf_counter() - t, "rows": int(len(res))}
+
+
+def child_ours_short(stop: float, out: str) -> dict:
+    import sins_core.ins  # noqa: F401
+    from sins_fmu import master
+
+    t = time.perf_counter()
+    s = master.run(POLE, stop_time=stop, out_dir=out, output_interval_s=1.0, progress=False, plots=False)
+    return {"wall_s": time.perf_counter() - t, "steps": s["steps"]}
+
+
+def child_direct(stop: float) -> dict:
+    from sins_core import scenarios, simulate, trajectory
+    from sins_fmu import montecarlo
+
+    tp, ip, errs, seed = montecarlo._direct_parameters("pole_crossing", {})
+    simulate.run_direct(trajectory.Track(tp), ip, 1.0, imu_errors=errs, seed=seed)    # warm
+    t = time.perf_counter()
+    simulate.run_direct(trajectory.Track(tp), ip, stop, imu_errors=errs, seed=seed, record_every=100)
+    wall = time.perf_counter() - t
+    return {"wall_s": wall, "us_per_step": wall / round(stop / scenarios.STEP_S) * 1e6}
+
+
+def _in_child(func: str, *args) -> dict:
+    code = (f"import json, sys; sys.path[:0] = [{str(SRC)!r}, {str(Path(__file__).parent)!r}]; "
+            f"import bench_master as b; print('@@' + json.dumps(b.{func}(*{args!r})))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    line = next((ln for ln in p.stdout.splitlines() if ln.startswith("@@")), None)
+    if p.returncode != 0 and line is None:
+        raise RuntimeError(f"{func} failed (exit {p.returncode}):\n{p.stderr[-3000:]}")
+    out = json.loads(line[2:])
+    out["exit_code"] = p.returncode            # a crash at exit after the result is still reported
+    return out
+
+
+# ------------------------------------------------------------------ floor FMUs
+def build_floor_ssp(tmp: Path) -> Path:
+    """The pole-crossing SSP built from FMUs whose do_step does nothing (same ports, same
+    array-backed get/set, same parameters)."""
+    sys.path.insert(0, str(SRC))
+    from sins_fmu import build, ssp
+
+    fmus = {}
+    for name in ("Trajectory", "Imu", "Ins"):
+        real = build.SLAVES[name]
+        script = tmp / "slaves" / real.name           # same module name, like the real FMU
+        script.parent.mkdir(parents=True, exist_ok=True)
+        script.write_text(real.read_text() + f"\n\n# FMI-call floor (bench): same ports, nothing done per step\n"
+                          f"{name}.do_step = lambda self, current_time, step_size: True\n")
+        fmus[name] = build.build_fmu(script, name, tmp / "fmus", build.PACKAGES, force=True)
+    ssp.build_all(root=tmp, fmus=fmus)
+    return tmp / "ssp" / "pole_crossing.ssp"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--full-stop", type=float, default=14000.0, help="stop time of the full run [s]")
+    ap.add_argument("--short-stop", type=float, nargs="+", default=[100.0, 300.0],
+                    help="stop time(s) of the simulate_ssp comparison [s] (its cost per step grows with the run)")
+    ap.add_argument("--profile-steps", type=int, default=20000)
+    ap.add_argument("--out", type=Path, default=ROOT / "results" / "bench")
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    res = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]}}
+    with tempfile.TemporaryDirectory(prefix="sins_bench_") as tmp:
+        tmp = Path(tmp)
+        print("building the floor FMUs ...", flush=True)
+        floor_ssp = build_floor_ssp(tmp)
+        print("profiling the real and the floor FMUs ...", flush=True)
+        res["profile_real"] = _in_child("child_profile", str(POLE), args.profile_steps)
+        res["profile_floor"] = _in_child("child_profile", str(floor_ssp), args.profile_steps)
+        res["short"] = []
+        for stop in args.short_stop:
+            print(f"simulate_ssp and our master over {stop:g} s ...", flush=True)
+            res["short"].append({"stop_s": stop, "simulate_ssp": _in_child("child_simulate_ssp", stop),
+                                 "ours": _in_child("child_ours_short", stop, str(tmp / f"short{stop:g}"))})
+        print("the direct computation ...", flush=True)
+        res["direct"] = _in_child("child_direct", min(args.full_stop, 2000.0))
+        print(f"the full pole crossing ({args.full_stop:g} s) ...", flush=True)
+        res["full"] = _in_child("child_full", args.full_stop, str(tmp / "full"))
+    real, floor = res["profile_real"]["total_us"], res["profile_floor"]["total_us"]
+    for c in res["short"]:
+        c["ratio"] = c["simulate_ssp"]["wall_s"] / c["ours"]["wall_s"]
+    res["ratios"] = {
+        "per_step_over_floor": real / floor,
+        "simulate_ssp_over_ours": {f"{c['stop_s']:g} s": c["ratio"] for c in res["short"]},
+        "fmu_over_direct": real / res["direct"]["us_per_step"],
+    }
+    (args.out / "bench.json").write_text(json.dumps(res, indent=1))
+    f, r = res["full"], res["ratios"]
+    print("\n| measurement | value | target |\n|---|---|---|")
+    print(f"| full pole crossing, {f['steps']} steps | {f['wall_s']:.1f} s wall ({f['us_per_step']:.1f} us/step) | <= 60 s |")
+    print(f"| peak memory of that run | {f['peak_rss_mb']:.0f} MB; growth after 10 %: {f['rss_growth_mb']:+.1f} MB | < 500 MB, no growth |")
+    print(f"| per step, real FMUs (profile) | {real:.1f} us | |")
+    print(f"| per step, FMI-call floor (do_step does nothing) | {floor:.1f} us | |")
+    print(f"| real / floor | {r['per_step_over_floor']:.2f} | <= 2 |")
+    for c in res["short"]:
+        print(f"| fmpy simulate_ssp, {c['stop_s']:g} s ({c['ours']['steps']} steps) | {c['simulate_ssp']['wall_s']:.2f} s | |")
+        print(f"| our master, same run | {c['ours']['wall_s']:.2f} s | |")
+        print(f"| simulate_ssp / ours, {c['stop_s']:g} s | {c['ratio']:.1f} | >= 5 |")
+    print(f"| direct computation, no FMI | {res['direct']['us_per_step']:.1f} us/step | |")
+    print(f"| FMUs / direct | {r['fmu_over_direct']:.2f} | |")
+    bad = [k for k in ("full", "profile_real", "profile_floor", "direct") if res[k].get("exit_code")]
+    bad += [f"short {c['stop_s']:g} s" for c in res["short"]
+            if c["simulate_ssp"].get("exit_code") or c["ours"].get("exit_code")]
+    if bad:
+        print(f"\nwarning: non-zero exit (after the result) in {', '.join(bad)}")
+    print(f"\nwritten {args.out / 'bench.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
