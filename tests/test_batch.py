@@ -145,7 +145,10 @@ def test_interrupted_batch_resumes_without_recomputing(loop_ssp, tmp_path, clien
     cmd = [sys.executable, "-m", "sins_fmu", "batch", str(loop_ssp), "--runner", "direct", "--seeds", "6",
            "--stop-time", "200", "--workers", "1", "--out", str(out), "--no-progress"]
     env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # SIGINT back to its default in the child: an ignored SIGINT (SIG_IGN, which earlier code in
+    # this test process may have set) would be inherited, and Python would not raise KeyboardInterrupt
+    p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 60
         while not list(out.glob("runs/seed_*/summary.json")) and time.monotonic() < deadline:
