@@ -215,3 +215,25 @@ def test_block_drawn_normals_are_the_per_step_stream():
         a.step_into(x, 0.01, oa)
         b.step_into(x, 0.01, ob)
         np.testing.assert_array_equal(oa, ob)
+
+
+@pytest.mark.parametrize("scenario,k0", [("loop", 0), ("loop", 199000), ("loop", 200500), ("loop", 202500),
+                                         ("pole_crossing", 99990), ("pole_crossing", 1000000)])
+def test_truth_increment_kernel_is_the_vectorised_computation(scenario, k0):
+    """The compiled per-point kinematics (trajectory_kernels) give the vectorised numpy
+    computation's Gauss-Legendre increments bit for bit: at rest, accelerating, rocking in,
+    through each phase of the loop and at cruise near the pole."""
+    from sins_core import trajectory as T
+    from sins_fmu import montecarlo as mc
+
+    tp, *_ = mc._direct_parameters(scenario, {})
+    track = T.Track(tp)
+    ks = np.arange(k0, k0 + 1500)
+    ta, tb = ks * 0.01, (ks + 1) * 0.01
+    ref = T._gl_integrate_vectorised(track, ta, tb)
+    from sins_core import jit
+    if not jit.ENABLED:
+        pytest.skip("numba not active: the vectorised path is the only one")
+    got = T._gl_integrate(track, ta, tb)
+    np.testing.assert_array_equal(got[0], ref[0])
+    np.testing.assert_array_equal(got[1], ref[1])

@@ -541,20 +541,22 @@ class SpecSlave(Fmi2Slave):
         if self._step_failed:
             return self._step_error(f"t = {t!r} s: refusing to step after an earlier error: "
                                     f"{self._step_failed}")
-        bad = self._nonfinite(self._IN, self._IN_NAMES)
-        if bad:  # nothing was computed: the master may fix the input and retry
-            return self._step_error(f"t = {t!r} s: non-finite input "
-                                    + ", ".join(f"{n} = {v!r}" for n, v in bad))
+        r = self.r
+        if not math.isfinite(sum(r[self._IN].tolist())):  # fast check; the names only on failure
+            bad = self._nonfinite(self._IN, self._IN_NAMES)
+            if bad:  # nothing was computed: the master may fix the input and retry
+                return self._step_error(f"t = {t!r} s: non-finite input "
+                                        + ", ".join(f"{n} = {v!r}" for n, v in bad))
         out = self._OUT
-        previous = self.r[out].copy()  # restored on failure so that no NaN is ever emitted
+        previous = r[out].copy()  # restored on failure so that no NaN is ever emitted
         try:
             self._in_hook = True
             try:
                 self.on_step(current_time, step_size)
             finally:
                 self._in_hook = False
-            bad = self._nonfinite(out, self._OUT_NAMES)
-            if bad:
+            if not math.isfinite(sum(r[out].tolist())):
+                bad = self._nonfinite(out, self._OUT_NAMES)
                 raise FloatingPointError("non-finite output " + ", ".join(f"{n} = {v!r}" for n, v in bad))
         except Exception as e:
             self.r[out] = previous

@@ -93,6 +93,7 @@ class Ins(SpecSlave):
         self.core = ins.InsCore(p, self.start_time)     # ValueError names the parameter
         self._in = self.span("omega_ib_b_x_radps", "alt_aid_m")
         self._out = self.span("lat_rad", "psi_free_rad")
+        self._int_idx = tuple(self.IIDX[n] for n in ("algorithm_active", "mode", "vertical_form", "status", "substeps"))
         x = self.r[self._in]
         self.core.set_inputs0(x[0:3], x[3:6], x[12])
         self._write()
@@ -100,15 +101,16 @@ class Ins(SpecSlave):
     def _write(self):
         core = self.core
         self.r[self._out] = core.outputs_array()
-        i, idx = self.i, self.IIDX
-        i[idx["algorithm_active"]], i[idx["mode"]] = core.form, core.mode
-        i[idx["vertical_form"]], i[idx["status"]], i[idx["substeps"]] = core.vertical_form, core.status, core.substeps
+        i, (ia, im, iv, ist, isub) = self.i, self._int_idx
+        i[ia], i[im], i[iv], i[ist], i[isub] = core.form, core.mode, core.vertical_form, core.status, core.substeps
 
     def on_step(self, t, h):
+        core = self.core
         try:
-            self.core.step_packed(t, h, self.r[self._in])
+            core.step_packed(t, h, self.r[self._in])
         finally:
-            self.i[self.IIDX["status"]] = self.core.status
-        for te, what in self.core.pop_events():
-            self.log(f"t = {te!r} s: {what}")
+            self.i[self.IIDX["status"]] = core.status
+        if core.events:
+            for te, what in core.pop_events():
+                self.log(f"t = {te!r} s: {what}")
         self._write()

@@ -150,6 +150,14 @@ class InsCore:
             self.vertical_form = self._vertical_form_for(self._lat())
         self._set_atol()
         self._sync_prm()
+        # |lat|, |pitch| below which the Euler form has nothing to check (_switch): the switch to
+        # quaternions (algorithm "switching") or the singularity limits (algorithm "euler")
+        if p.algorithm == "euler":
+            self._quiet_lat, self._quiet_pitch = p.euler_lat_limit_rad, p.euler_pitch_limit_rad
+        elif p.algorithm == "switching":
+            self._quiet_lat, self._quiet_pitch = p.lat_to_quat_rad, p.pitch_to_quat_rad
+        else:
+            self._quiet_lat = self._quiet_pitch = -1.0
 
     # ------------------------------------------------------------------ state conversions
     def euler_to_quat_state(self, y, t):
@@ -310,7 +318,9 @@ class InsCore:
         self._out_valid = True                 # the kernel wrote the outputs at t1
         if self.mode == ALIGNMENT and self.t >= p.align_end_s - 1e-9:
             self._enter_navigation()
-        self._update_flags(lat, pitch)
+        # the usual step: Euler-Krylov form well inside its switching thresholds, nothing to switch
+        if not (self.form == EULER and abs(lat) < self._quiet_lat and abs(pitch) < self._quiet_pitch):
+            self._update_flags(lat, pitch)
         if not finite:
             raise FloatingPointError(f"INS state became non-finite at t = {self.t:.6f} s")
 

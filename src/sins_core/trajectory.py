@@ -30,7 +30,8 @@ import numpy as np
 from numpy.polynomial import Chebyshev
 from numpy.polynomial.legendre import leggauss
 
-from . import earth
+from . import earth, jit
+from . import trajectory_kernels as TK
 from .rotations import quat_axis, quat_conj, quat_mul, quat_to_dcm, quat_to_euler_krylov
 
 
@@ -165,6 +166,7 @@ class Track:
             bps += segs
             self._build_loop(segs)
         self.breakpoints = tuple(sorted(set(bps)))
+        self.kernel_data = TK.pack(self)   # (prm, loop segments, Chebyshev coefficients)
 
     # -- loop: h and sigma as Chebyshev interpolants of their analytic rates, piece by piece
     def _build_loop(self, segs, degree=80):
@@ -299,7 +301,18 @@ _GL_X, _GL_W = leggauss(8)
 
 
 def _gl_integrate(track, ta, tb):
-    """Integrals of omega_ib_b and f_b over [ta, tb] (arrays) by 8-point Gauss-Legendre."""
+    """Integrals of omega_ib_b and f_b over [ta, tb] (arrays) by 8-point Gauss-Legendre: the
+    compiled per-point kernel where numba runs (bit-identical, tested), else vectorised."""
+    if jit.ENABLED:
+        n = len(ta)
+        dth, dv = np.empty((n, 3)), np.empty((n, 3))
+        TK.gl_increments(np.ascontiguousarray(ta, dtype=float), np.ascontiguousarray(tb, dtype=float), _GL_X, _GL_W,
+                         *track.kernel_data, dth, dv)
+        return dth, dv
+    return _gl_integrate_vectorised(track, ta, tb)
+
+
+def _gl_integrate_vectorised(track, ta, tb):
     half = 0.5 * (tb - ta)
     nodes = (0.5 * (ta + tb))[:, None] + half[:, None] * _GL_X[None, :]
     *_, omega_b, f_b = _kinematics(track, nodes.ravel())

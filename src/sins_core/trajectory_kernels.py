@@ -1,0 +1,211 @@
+"""Compiled per-point kinematics of the truth trajectory, for the step increments.
+
+The same formulas, in the same order of operations, as the vectorised ``Track.path``,
+``Track.rocking``, ``smooth_trapezoid``, ``fade_in`` and ``trajectory._kinematics`` (which stay the
+reference they are tested against, bit for bit), written per time point so that numba compiles
+them (:mod:`sins_core.jit`); :func:`gl_increments` is ``trajectory._gl_integrate``.
+
+``prm`` layout (float64), filled by :func:`pack`: see the ``K_*`` indices below.
+"""
+import math
+
+import numpy as np
+
+from .jit import njit
+
+(K_R, K_U, K_MU, K_ALT0, K_A0, K_ARAMP, K_APLAT, K_APEAK, K_R0, K_RRAMP, K_PSIA, K_PSIP, K_THA, K_THP,
+ K_GAA, K_GAP, K_LOOP, K_L0, K_LRAMP, K_LPLAT, K_LPEAK, K_LEND, K_LEH, K_LESIG, K_LES, K_VC,
+ K_Q0, K_Q1, K_Q2, K_Q3) = range(30)
+N_K = 30
+
+
+def pack(track):
+    """(prm, segments, coefficients) of a Track for the kernels: per loop segment [ta, tb,
+    off_h, scl_h, start_h, n_h, off_s, scl_s, start_s, n_s] into one flat coefficient array."""
+    p = track.p
+    prm = np.zeros(N_K)
+    prm[K_R], prm[K_U], prm[K_MU], prm[K_ALT0] = p.earth_radius_m, p.earth_rate_radps, track.mu, p.alt0_m
+    prm[K_A0], prm[K_ARAMP], prm[K_APLAT], prm[K_APEAK] = (p.accel_start_s, p.accel_ramp_s, track.acc_plateau,
+                                                           p.accel_mps2)
+    prm[K_R0], prm[K_RRAMP] = p.rock_start_s, p.rock_ramp_s
+    prm[K_PSIA], prm[K_PSIP] = p.rock_psi_amp_rad, p.rock_psi_period_s
+    prm[K_THA], prm[K_THP] = p.rock_theta_amp_rad, p.rock_theta_period_s
+    prm[K_GAA], prm[K_GAP] = p.rock_gamma_amp_rad, p.rock_gamma_period_s
+    prm[K_LOOP] = 1.0 if track.has_loop else 0.0
+    prm[K_L0], prm[K_LRAMP], prm[K_LPLAT], prm[K_LPEAK] = (p.loop_start_s, p.loop_ramp_s, track.loop_plateau,
+                                                           track.loop_peak)
+    prm[K_LEND] = track.loop[-1][1] if track.loop else 0.0
+    prm[K_LEH], prm[K_LESIG], prm[K_LES] = track.loop_end_h, track.loop_end_sigma, track.loop_end_s_track
+    prm[K_VC] = p.cruise_speed_mps
+    prm[K_Q0:K_Q3 + 1] = track.q_t0e
+    segs, coefs = [], []
+    for ta, tb, hc, sc in track.loop:
+        row = [ta, tb]
+        for c in (hc, sc):
+            off, scl = c.mapparms()
+            row += [off, scl, float(sum(len(x) for x in coefs)), float(len(c.coef))]
+            coefs.append(np.asarray(c.coef, dtype=float))
+        segs.append(row)
+    return (prm, np.array(segs, dtype=float).reshape(-1, 10),
+            np.concatenate(coefs) if coefs else np.zeros(1))
+
+
+@njit
+def _chebval(t, off, scl, coef, start, n):
+    """numpy.polynomial.Chebyshev(coef, domain)(t): the domain map, then Clenshaw as chebval."""
+    x = off + scl * t
+    c = coef[start:start + n]
+    if n == 1:
+        c0, c1 = c[0], 0.0
+    elif n == 2:
+        c0, c1 = c[0], c[1]
+    else:
+        x2 = 2 * x
+        c0, c1 = c[n - 2], c[n - 1]
+        for i in range(3, n + 1):
+            tmp = c0
+            c0 = c[n - i] - c1
+            c1 = tmp + c1 * x2
+    return c0 + c1 * x
+
+
+@njit
+def smooth_trapezoid_s(t, t0, ramp, plateau, peak):
+    """Scalar ``trajectory.smooth_trapezoid``: (r, r', int r, int int r)."""
+    k = math.pi / ramp
+    c2 = (ramp / math.pi) ** 2
+    half = 0.5 * peak
+    i1 = half * ramp
+    j1 = half * (0.5 * ramp * ramp - 2.0 * c2)
+    i2 = i1 + peak * plateau
+    j2 = j1 + i1 * plateau + 0.5 * peak * plateau * plateau
+    i3 = i2 + half * ramp
+    j3 = j2 + i2 * ramp + half * (0.5 * ramp * ramp + 2.0 * c2)
+    u = t - t0
+    w = u - ramp
+    d = w - plateau
+    a = d - ramp
+    if u >= 0 and u < ramp:
+        cu, su = math.cos(k * u), math.sin(k * u)
+        return half * (1 - cu), half * k * su, half * (u - su / k), half * (0.5 * u * u + c2 * (cu - 1))
+    if w >= 0 and w < plateau:
+        return peak, 0.0, i1 + peak * w, j1 + i1 * w + 0.5 * peak * w * w
+    if d >= 0 and d < ramp:
+        cd, sd = math.cos(k * d), math.sin(k * d)
+        return (half * (1 + cd), -half * k * sd, i2 + half * (d + sd / k),
+                j2 + i2 * d + half * (0.5 * d * d - c2 * (cd - 1)))
+    if a >= 0:
+        return 0.0, 0.0, i3, j3 + i3 * a
+    return 0.0, 0.0, 0.0, 0.0
+
+
+@njit
+def _fade_in(t, t0, ramp):
+    u = t - t0
+    x = min(max(u / ramp, 0.0), 1.0)
+    w = 0.5 * (1.0 - math.cos(math.pi * x))
+    wd = 0.5 * math.pi / ramp * math.sin(math.pi * x) if (u > 0 and u < ramp) else 0.0
+    return w, wd
+
+
+@njit
+def _qmul(p0, p1, p2, p3, q0, q1, q2, q3):
+    return (p0 * q0 - p1 * q1 - p2 * q2 - p3 * q3, p0 * q1 + p1 * q0 + p2 * q3 - p3 * q2,
+            p0 * q2 - p1 * q3 + p2 * q0 + p3 * q1, p0 * q3 + p1 * q2 - p2 * q1 + p3 * q0)
+
+
+@njit
+def body_rates(t, prm, segs, coefs):
+    """(omega_ib_b, f_b) at time t as two 3-tuples: trajectory._kinematics for one point."""
+    # path: sigma and its rates, altitude and its rates
+    R = prm[K_R]
+    a, _, v, s = smooth_trapezoid_s(t, prm[K_A0], prm[K_ARAMP], prm[K_APLAT], prm[K_APEAK])
+    rho0 = R + prm[K_ALT0]
+    sig, sd, sdd = s / rho0, v / rho0, a / rho0
+    h, hd, hdd = prm[K_ALT0], 0.0, 0.0
+    chi = chid = 0.0
+    if prm[K_LOOP] != 0.0:
+        if t >= prm[K_LEND]:
+            rho_e = R + prm[K_LEH]
+            sig = prm[K_LESIG] + (s - prm[K_LES]) / rho_e
+            sd = v / rho_e
+            sdd = a / rho_e
+            h = prm[K_LEH]
+        chid, _, chi, _ = smooth_trapezoid_s(t, prm[K_L0], prm[K_LRAMP], prm[K_LPLAT], prm[K_LPEAK])
+        vc = prm[K_VC]
+        for m in range(segs.shape[0]):
+            if t >= segs[m, 0] and t < segs[m, 1]:
+                hm = _chebval(t, segs[m, 2], segs[m, 3], coefs, int(segs[m, 4]), int(segs[m, 5]))
+                sc_, cc_ = math.sin(chi), math.cos(chi)
+                rho = R + hm
+                h, hd, hdd = hm, vc * sc_, vc * cc_ * chid
+                sig = _chebval(t, segs[m, 6], segs[m, 7], coefs, int(segs[m, 8]), int(segs[m, 9]))
+                sd = vc * cc_ / rho
+                sdd = (-vc * sc_ * chid * rho - vc * cc_ * hd) / (rho * rho)
+    # rocking (+ the loop's pitch)
+    w, wd = _fade_in(t, prm[K_R0], prm[K_RRAMP])
+    u = t - prm[K_R0]
+    ang = np.empty(6)
+    for j in range(3):
+        amp, per = prm[K_PSIA + 2 * j], prm[K_PSIP + 2 * j]
+        om = 2.0 * math.pi / per
+        sn, cs = math.sin(om * u), math.cos(om * u)
+        ang[2 * j], ang[2 * j + 1] = amp * w * sn, amp * (wd * sn + w * om * cs)
+    psi, psid, th, thd, ga, gad = ang[0], ang[1], ang[2] + chi, ang[3] + chid, ang[4], ang[5]
+    rho = R + h
+    # frames
+    half = 0.5 * -sig
+    q_te = _qmul(prm[K_Q0], prm[K_Q1], prm[K_Q2], prm[K_Q3], math.cos(half), 0.0, 0.0, math.sin(half))
+    a2, a3, a1 = 0.5 * psi, 0.5 * th, 0.5 * ga
+    q = _qmul(math.cos(a2), 0.0, math.sin(a2), 0.0, math.cos(a3), 0.0, 0.0, math.sin(a3))
+    q0, q1, q2, q3 = _qmul(q[0], q[1], q[2], q[3], math.cos(a1), math.sin(a1), 0.0, 0.0)
+    c = (q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2.0 * (q1 * q2 - q0 * q3), 2.0 * (q1 * q3 + q0 * q2),
+         2.0 * (q1 * q2 + q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, 2.0 * (q2 * q3 - q0 * q1),
+         2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3)
+    e0, e1, e2, e3 = q_te
+    U = prm[K_U]
+    u0 = U * (2.0 * (e1 * e3 - e0 * e2))
+    u1 = U * (2.0 * (e2 * e3 + e0 * e1))
+    u2 = U * (e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3)
+    sp, cp, st, ct = math.sin(psi), math.cos(psi), math.sin(th), math.cos(th)
+    o0 = u0 + 0 * sd + (thd * sp + gad * ct * cp)
+    o1 = u1 + 0 * sd + (psid + gad * st)
+    o2 = u2 + -sd + (thd * cp - gad * ct * sp)
+    om_b = (c[0] * o0 + c[3] * o1 + c[6] * o2, c[1] * o0 + c[4] * o1 + c[7] * o2,
+            c[2] * o0 + c[5] * o1 + c[8] * o2)
+    # accelerations in T axes: r = (0, rho, 0), v = (rho sd, hd, 0)
+    z = 0 * rho
+    r0, r1, r2 = z, rho, z
+    v0, v1, v2 = rho * sd, hd, z
+    at0, at1, at2 = 2 * hd * sd + rho * sdd, hdd - rho * sd * sd, z
+    x0, x1, x2 = u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0            # u x v
+    y0, y1, y2 = u1 * r2 - u2 * r1, u2 * r0 - u0 * r2, u0 * r1 - u1 * r0            # u x r
+    w0, w1, w2 = u1 * y2 - u2 * y1, u2 * y0 - u0 * y2, u0 * y1 - u1 * y0            # u x (u x r)
+    f0 = at0 + 2.0 * x0 + w0 + z
+    f1 = at1 + 2.0 * x1 + w1 + prm[K_MU] / (rho * rho)
+    f2 = at2 + 2.0 * x2 + w2 + z
+    f_b = (c[0] * f0 + c[3] * f1 + c[6] * f2, c[1] * f0 + c[4] * f1 + c[7] * f2,
+           c[2] * f0 + c[5] * f1 + c[8] * f2)
+    return om_b, f_b
+
+
+@njit
+def gl_increments(ta, tb, gl_x, gl_w, prm, segs, coefs, dth, dv):
+    """trajectory._gl_integrate: Gauss-Legendre integrals of omega_ib_b and f_b over [ta_i, tb_i]
+    into dth, dv (n x 3), the node terms summed in node order."""
+    for i in range(ta.size):
+        half = 0.5 * (tb[i] - ta[i])
+        mid = 0.5 * (ta[i] + tb[i])
+        for j in range(3):
+            dth[i, j] = 0.0
+            dv[i, j] = 0.0
+        for k in range(gl_x.size):
+            om, f = body_rates(mid + half * gl_x[k], prm, segs, coefs)
+            wk = half * gl_w[k]
+            for j in range(3):
+                if k == 0:
+                    dth[i, j] = om[j] * wk
+                    dv[i, j] = f[j] * wk
+                else:
+                    dth[i, j] += om[j] * wk
+                    dv[i, j] += f[j] * wk
