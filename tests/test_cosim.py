@@ -185,3 +185,23 @@ def test_noisy_cosimulation_equals_the_direct_path(real_ssp, tmp_path):
     assert abs(fmu["final"]["heading_deg"]) > 1e-3          # really perturbed and noisy
     for k in ("pitch_deg", "roll_deg", "heading_deg", "north_m", "east_m", "alt_m", "psi_output_deg"):
         assert fmu["final"][k] == pytest.approx(direct["final"][k], rel=1e-9, abs=1e-12), k
+
+
+def test_log_driven_event_reading_finds_the_same_events(real_ssp, tmp_path, monkeypatch):
+    """Once the Ins has reported an event in its log the master reads its integer outputs only in
+    steps with new messages (and once per output interval): the loop's four switches come out at
+    the same times as with a read in every step (detector kept out of log-driven mode)."""
+    from sins_fmu import events
+
+    fast = _run(real_ssp, "loop", FAST_LOOP, 120.0, tmp_path / "fast", interval=1.0)
+    orig = events.ChangeDetector.update
+
+    def every_step(self, *a, **kw):
+        out = orig(self, *a, **kw)
+        self.log_driven = False
+        return out
+
+    monkeypatch.setattr(events.ChangeDetector, "update", every_step)
+    slow = _run(real_ssp, "loop", FAST_LOOP, 120.0, tmp_path / "slow", interval=1.0)
+    assert [e["what"] for e in fast["events"]].count("switch to Euler-Krylov algorithm") == 2
+    assert fast["events"] == slow["events"]

@@ -68,6 +68,9 @@ class ChangeDetector:
         if len(self.last) != len(self.names):
             raise ValueError("one initial value per name is needed")
         self.events: list[dict] = []
+        #: True once an event came from a log message: the FMU reports its events in its log, so
+        #: the master need not read the integer outputs in steps without a new message
+        self.log_driven = False
 
     def update(self, t: float, values: Sequence[int], messages: Iterable[str] = ()) -> list[dict]:
         """Events at communication point ``t``: the event ``messages`` logged during the step
@@ -77,6 +80,7 @@ class ChangeDetector:
             parsed = parse_event_message(m)
             if parsed is not None:
                 new.append({"t_s": float(event_time(parsed[0], t)), "what": parsed[1]})
+                self.log_driven = True
         if not new:
             for i, (old, cur) in enumerate(zip(self.last, values)):
                 if cur != old:

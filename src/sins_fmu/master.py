@@ -535,7 +535,10 @@ def _propagate(plan) -> None:
 
 def _step_loop(plan, t0: float, h: float, k0: int, k1: int, ev, detector, log=None) -> None:
     """Steps k0 .. k1-1 (Gauss-Seidel, t_k = t0 + k*h). With a detector, the Ins event outputs
-    are read every step and checked, with any new Ins log messages, for events."""
+    are read and checked, with any new Ins log messages, for events: every step until the Ins
+    has reported an event in its log (detector.log_driven), from then on in the steps with new
+    log messages and once at the start of every call (every output interval), which catches a
+    change the FMU did not log, stamped at most one output interval late."""
     from fmpy.fmi1 import FMICallException
 
     name = None
@@ -545,6 +548,12 @@ def _step_loop(plan, t0: float, h: float, k0: int, k1: int, ev, detector, log=No
         last = detector.last
         count = fmulog.COUNT
         seen = count[0]
+        log_driven = detector.log_driven
+        if log_driven:
+            ev_get(ev_c, ev_vrs, ev_n, ev_buf)
+            if ev_buf[:] != last:
+                detector.update(t0 + k0 * h, ev_buf[:], [])
+                last = detector.last
     try:
         for k in range(k0, k1):
             t = t0 + k * h
@@ -554,7 +563,7 @@ def _step_loop(plan, t0: float, h: float, k0: int, k1: int, ev, detector, log=No
                     get(c1, vrs, n, buf)
                     for set_, c2, vrs2, m, view in sets:
                         set_(c2, vrs2, m, view)
-            if detector is None:
+            if detector is None or (log_driven and count[0] == seen):
                 continue
             name = INS
             ev_get(ev_c, ev_vrs, ev_n, ev_buf)
@@ -563,6 +572,7 @@ def _step_loop(plan, t0: float, h: float, k0: int, k1: int, ev, detector, log=No
                 msgs = [r[3] for r in fmulog.since(log, seen) if r[0] == INS and r[1] == 0] \
                     if log is not None else []
                 detector.update(t0 + (k + 1) * h, cur, msgs)
+                log_driven = detector.log_driven
                 last = cur
                 seen = count[0]
     except FMICallException as e:
