@@ -97,15 +97,7 @@ def smooth_trapezoid(t, t0, ramp, plateau, peak):
     All from t0; closed forms on each piece (checked against quadrature in the tests).
     """
     t = np.asarray(t, dtype=float)
-    k = math.pi / ramp
-    c2 = (ramp / math.pi) ** 2
-    half = 0.5 * peak
-    i1 = half * ramp
-    j1 = half * (0.5 * ramp * ramp - 2.0 * c2)
-    i2 = i1 + peak * plateau
-    j2 = j1 + i1 * plateau + 0.5 * peak * plateau * plateau
-    i3 = i2 + half * ramp
-    j3 = j2 + i2 * ramp + half * (0.5 * ramp * ramp + 2.0 * c2)
+    k, c2, half, i1, j1, i2, j2, i3, j3 = TK.trapezoid_constants(float(ramp), float(plateau), float(peak))
     u = t - t0
     w = u - ramp
     d = w - plateau

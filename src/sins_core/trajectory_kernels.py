@@ -70,8 +70,9 @@ def _chebval(t, off, scl, coef, start, n):
 
 
 @njit
-def smooth_trapezoid_s(t, t0, ramp, plateau, peak):
-    """Scalar ``trajectory.smooth_trapezoid``: (r, r', int r, int int r)."""
+def trapezoid_constants(ramp, plateau, peak):
+    """(k, c2, half, i1, j1, i2, j2, i3, j3) of a smooth trapezoid: the ramps' frequency and the
+    integrals at the ends of the pieces (shared by the vectorised and the per-point forms)."""
     k = math.pi / ramp
     c2 = (ramp / math.pi) ** 2
     half = 0.5 * peak
@@ -81,6 +82,13 @@ def smooth_trapezoid_s(t, t0, ramp, plateau, peak):
     j2 = j1 + i1 * plateau + 0.5 * peak * plateau * plateau
     i3 = i2 + half * ramp
     j3 = j2 + i2 * ramp + half * (0.5 * ramp * ramp + 2.0 * c2)
+    return k, c2, half, i1, j1, i2, j2, i3, j3
+
+
+@njit
+def smooth_trapezoid_s(t, t0, ramp, plateau, peak):
+    """Scalar ``trajectory.smooth_trapezoid``: (r, r', int r, int int r)."""
+    k, c2, half, i1, j1, i2, j2, i3, j3 = trapezoid_constants(ramp, plateau, peak)
     u = t - t0
     w = u - ramp
     d = w - plateau
