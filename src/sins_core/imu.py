@@ -264,7 +264,12 @@ class ImuModel:
             out[:] = x
             return
         g, a = self.gyro, self.accel
-        zg, za = g.normals_for(h, self.rng_gyro), a.normals_for(h, self.rng_accel)
+        if g.disc_h == h and a.disc_h == h and g.zi < g.Z_BLOCK and a.zi < a.Z_BLOCK:
+            zg, za = g.zbuf[g.zi], a.zbuf[a.zi]       # the usual step: both triads noisy, same h
+            g.zi += 1
+            a.zi += 1
+        else:
+            zg, za = g.normals_for(h, self.rng_gyro), a.normals_for(h, self.rng_accel)
         bad = IK.imu_step(x, h, g.x0, g.cst, g.flags, g.st, zg, g.out, a.x0, a.cst, a.flags, a.st, za, a.out, out)
         if bad:
             what, sel = ("gyro", [0, 1, 2, 6, 7, 8]) if bad == 1 else ("accelerometer", [3, 4, 5, 9, 10, 11])
