@@ -143,7 +143,9 @@ def test_triad_kernel_matches_reference(kind):
         x1 = np.array([0.3 - 0.02 * k, -0.2 + 0.01 * k, 0.05 * math.cos(k)])   # crosses zero
         d = 0.5 * (tri.x0 + x1) * h
         ref = _triad_reference(tri, tri.x0.copy(), x1, d, h, zs[k], state)
-        out = tri.step(x1, d, h, _Fixed())
+        z = tri.normals_for(h, _Fixed())
+        assert IK.triad_step(tri.x0, x1, d, h, tri.cst, tri.flags, tri.st, z, tri.out)
+        out = tri.out
         np.testing.assert_allclose(out[0:3], ref[0], rtol=1e-15, atol=1e-18)
         np.testing.assert_allclose(out[3:6], ref[1], rtol=1e-15, atol=1e-18)
         np.testing.assert_array_equal(tri.x0, x1)

@@ -125,7 +125,7 @@ class ImuErrors:
 class _Triad:
     """One triad's model state: last true sample, noise state and its discretization.
 
-    :meth:`step` runs the compiled kernel (sins_core.imu_kernels); :meth:`sample`,
+    ImuModel.step_into runs the compiled kernel (sins_core.imu_kernels) on it; :meth:`sample`,
     :meth:`increment` and noise.noise_step_discrete are the reference it reproduces."""
 
     Z_BLOCK = 256
@@ -212,15 +212,6 @@ class _Triad:
             self._discretize(h)
         return self._normals(rng)
 
-    def step(self, x1, d, h, rng, what="input"):
-        """Measured (sample at t + h, increment over the step) from the true ones; the returned
-        array (6: sample, increment) is reused by the next call."""
-        z = self.normals_for(h, rng)
-        if not IK.triad_step(self.x0, x1, d, h, self.cst, self.flags, self.st, z, self.out):
-            raise ValueError(f"{what}: true sample {np.asarray(x1).tolist()!r} / increment "
-                             f"{np.asarray(d).tolist()!r} is not finite")
-        return self.out
-
 
 _NO_Z = np.zeros((6, 3))
 
@@ -248,12 +239,13 @@ class ImuModel:
         return self.gyro.sample(omega) + self.gyro.noise_now(), self.accel.sample(f) + self.accel.noise_now()
 
     def step(self, omega1, f1, dtheta, dv, h):
-        """Measured (omega, f at t + h; dtheta, dv over [t, t + h]) from the true ones."""
+        """Measured (omega, f at t + h; dtheta, dv over [t, t + h]) from the true ones
+        (:meth:`step_into` on packed copies)."""
         if self.ideal:
             return omega1, f1, dtheta, dv
-        g = self.gyro.step(np.asarray(omega1, float), np.asarray(dtheta, float), h, self.rng_gyro, "gyro")
-        a = self.accel.step(np.asarray(f1, float), np.asarray(dv, float), h, self.rng_accel, "accelerometer")
-        return g[0:3].copy(), a[0:3].copy(), g[3:6].copy(), a[3:6].copy()
+        out = np.empty(12)
+        self.step_into(np.concatenate((omega1, f1, dtheta, dv)).astype(float), h, out)
+        return out[0:3], out[3:6], out[6:9], out[9:12]
 
     def step_into(self, x, h, out):
         """:meth:`step` on packed arrays: ``x`` = (omega, f, dtheta, dv) true (12), ``out`` the
@@ -277,15 +269,14 @@ class ImuModel:
 
 
 def measure_block(model, omega, f, dtheta, dv, h):
-    """Run ``model.step`` over rows of arrays (n, 3) (used by the direct, FMI-free path)."""
+    """Run ``model.step_into`` over rows of arrays (n, 3) (used by the direct, FMI-free path)."""
     if model.ideal:
         return omega, f, dtheta, dv
-    out = [np.empty_like(np.asarray(x, float)) for x in (omega, f, dtheta, dv)]
-    for j in range(len(omega)):
-        r = model.step(omega[j], f[j], dtheta[j], dv[j], h)
-        for o, v in zip(out, r):
-            o[j] = v
-    return tuple(out)
+    x = np.concatenate([np.asarray(a, float) for a in (omega, f, dtheta, dv)], axis=1)
+    out = np.empty_like(x)
+    for j in range(len(x)):
+        model.step_into(x[j], h, out[j])
+    return out[:, 0:3], out[:, 3:6], out[:, 6:9], out[:, 9:12]
 
 
 def errors_from_parameters(value):
