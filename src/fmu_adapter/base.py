@@ -492,10 +492,9 @@ class SpecSlave(Fmi2Slave):
         return False
 
     def _nonfinite(self, sel, names) -> list:
-        """[(name, value)] of non-finite entries of ``self.r[sel]`` (fast path: one sum)."""
+        """[(name, value)] of non-finite entries of ``self.r[sel]`` (the per-step check is one
+        sum in _do_step; this names the culprits)."""
         v = self.r[sel]
-        if math.isfinite(sum(v.tolist())):
-            return []
         return [(names[k], float(v[k])) for k in np.flatnonzero(~np.isfinite(v))]
 
     @staticmethod

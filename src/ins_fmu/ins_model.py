@@ -109,7 +109,7 @@ class Ins(SpecSlave):
         try:
             core.step_packed(t, h, self.r[self._in])
         finally:
-            self.i[self.IIDX["status"]] = core.status
+            self.i[self._int_idx[3]] = core.status
         if core.events:
             for te, what in core.pop_events():
                 self.log(f"t = {te!r} s: {what}")

@@ -147,7 +147,7 @@ class InsCore:
                            p.v_north0_mps, p.v_east0_mps, p.alt0_m, p.v_up0_mps])
         if self.form == QUATERNION:
             self.y = self.euler_to_quat_state(self.y, self.t)
-            self.vertical_form = self._vertical_form_for(self._lat())
+            self.vertical_form = self._vertical_form_for(K.lat_pitch(self.form, self.y)[0])
         self._set_atol()
         self._sync_prm()
         # |lat|, |pitch| below which the Euler form has nothing to check (_switch): the switch to
@@ -197,12 +197,6 @@ class InsCore:
             self.atol_vec = np.array([a] * 8 + [av, av, av, av])
 
     # ------------------------------------------------------------------ flags
-    def _lat(self):
-        return float(K.lat_pitch(self.form, self.y)[0])
-
-    def _pitch(self):
-        return float(K.lat_pitch(self.form, self.y)[1])
-
     def _vertical_form_for(self, lat):
         p = self.p
         if self.vertical_form == 2:

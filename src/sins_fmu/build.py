@@ -43,6 +43,9 @@ MODELS = {
     "ImuPlayback": (SRC / "imu_fmu" / "playback_model.py",),
 }
 PACKAGES = (SRC / "sins_core", SRC / "fmu_adapter")
+#: written into every FMU's resources: the GUID it was built with (pythonfmu ignores the one a
+#: host passes, so sins_fmu.master compares this file with modelDescription.xml)
+GUID_FILE = "fmu_guid.txt"
 
 log = logging.getLogger(__name__)
 
@@ -162,7 +165,6 @@ def _patch_binaries(fmu_path: Path, name: str) -> None:
     import zipfile
 
     from sins_fmu.fmufix import PatchError, patch_finalize
-    from sins_fmu.master import GUID_FILE
 
     target = f"binaries/linux64/{name}.so"
     tmp = fmu_path.with_name(fmu_path.name + ".patch")

@@ -45,6 +45,7 @@ from .errors import InputError, SimulationError, SspError
 from .events import EVENT_VARIABLES, ChangeDetector
 from .results import CsvRecorder, load_result, write_json
 from .archive import extract_ssp, extract_zip_safely
+from .build import GUID_FILE
 from .modeldesc import variable_type
 from .ssd import DEFAULT_STEP_S, SSD_FILE, check_connections, read_system_structure
 
@@ -58,7 +59,6 @@ MAX_ABS_BASIS = ("maximum |error| over the recorded rows (every output_interval_
 
 _CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
 _VR = ctypes.c_uint
-GUID_FILE = "fmu_guid.txt"  # written by sins_fmu.build: the GUID the FMU was built with
 
 
 # --------------------------------------------------------------------------------------------
@@ -172,9 +172,10 @@ def prepare(ssp_path, ssv: Iterable = (), sets: Iterable[str] = (), stop_time=No
             if md.fmiVersion != "2.0" or md.coSimulation is None:
                 raise SspError(f"{ssp_path}: {comp.source} is not an FMI 2.0 co-simulation FMU")
             built = unzipdir / "resources" / GUID_FILE
-            if built.is_file() and built.read_text().strip() != md.guid:
+            built_guid = built.read_text().strip() if built.is_file() else md.guid
+            if built_guid != md.guid:
                 raise SspError(f"{ssp_path}: {comp.source}: modelDescription.xml has guid {md.guid} but "
-                               f"the FMU's binary and resources were built for {built.read_text().strip()} "
+                               f"the FMU's binary and resources were built for {built_guid} "
                                f"(resources/{GUID_FILE}): a model description from another build")
             variables = {v.name: v for v in md.modelVariables}
             for con in comp.connectors:
