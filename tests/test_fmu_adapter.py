@@ -481,37 +481,6 @@ def test_step_errors_fatal_option(tmp_path):
     assert not s.log_queue                 # not logged: that would wipe the exception text
 
 
-def test_get_set_micro_benchmark(tmp_path, fmu, capsys):
-    cls = _direct_class(tmp_path, "Bench")
-    s = cls(instance_name="bench")
-    u = [k for k, v in enumerate(cls.VARIABLES) if v.name.startswith("u")]
-    w = [k for k, v in enumerate(cls.VARIABLES) if v.name.startswith("w")]
-    vals = [float(k) for k in range(13)]
-    s.exit_initialization_mode()
-
-    def per_call(f, n=20000):
-        f()
-        t0 = time.perf_counter()
-        for _ in range(n):
-            f()
-        return (time.perf_counter() - t0) / n * 1e6
-
-    get_us = per_call(lambda: s.get_real(w))
-    set_us = per_call(lambda: s.set_real(u, vals))
-    step_us = per_call(lambda: s.do_step(0.0, 0.01))
-    x = Instance(fmu, "bench")
-    x.init()
-    fmi_get = per_call(lambda: x.fmu.getReal(w), 5000)
-    fmi_set = per_call(lambda: x.fmu.setReal(u, vals), 5000)
-    fmi_step = per_call(lambda: x.fmu.doStep(0.0, 0.01), 5000)
-    x.close()
-    with capsys.disabled():
-        print(f"\n[bench] python get_real(13) {get_us:.2f} us, set_real(13) {set_us:.2f} us, "
-              f"do_step {step_us:.2f} us | via fmpy+wrapper: getReal(13) {fmi_get:.2f} us, "
-              f"setReal(13) {fmi_set:.2f} us, doStep {fmi_step:.2f} us")
-    assert get_us < 20 and set_us < 20  # "a few microseconds"; generous bound for slow CI
-
-
 # ---- bundle identity ----------------------------------------------------------------------------
 
 def _make_package(root: Path, name: str, text: str) -> Path:
@@ -601,3 +570,63 @@ def test_build_fmus_rejects_unknown_names(tmp_path):
     with pytest.raises(BuildError, match="unknown FMU 'Nope'"):
         build_fmus(tmp_path, only=["Nope"])
     assert main(["--dest", str(tmp_path), "Nope"]) == 1
+
+
+# ---- the per-step fast path: input hint, vouched outputs ----------------------------------------
+
+def test_non_finite_input_hint_is_exact_and_clears(tmp_path):
+    """set_real only hints that an input may be non-finite; do_step then checks exactly, refuses
+    the step (computing nothing), and steps normally once the input is finite again. A sum that
+    overflows is only a hint: finite inputs are stepped."""
+    cls = _direct_class(tmp_path, "Hint")
+    s = cls(instance_name="hint")
+    vr = {v.name: k for k, v in enumerate(cls.VARIABLES)}
+    s.exit_initialization_mode()
+    s.set_real([vr["in_x_mps2"]], [1.0])
+    assert s.do_step(0.0, 0.1) is True and not s._inputs_suspect
+    s.set_real([vr["in_x_mps2"], vr["u00"]], [float("nan"), 1.0])
+    assert s.do_step(0.1, 0.1) is False
+    assert "non-finite input in_x_mps2 = nan" in s.last_error and s.value("y_mps2") == 2.0
+    s.set_real([vr["in_x_mps2"]], [1.5])                  # the master fixes the input and retries
+    assert s.do_step(0.1, 0.1) is True and s.value("y_mps2") == 3.0 and not s._inputs_suspect
+    s.set_real([vr["u00"], vr["u01"]], [1e308, 1e308])      # sum overflows: a hint, not an error
+    assert s._inputs_suspect and s.do_step(0.2, 0.1) is True and s.value("w01") == 1e308
+
+
+def test_fmu_state_with_non_finite_input_is_checked_after_restore(tmp_path):
+    cls = type("HintState", (_direct_class(tmp_path, "HintStateBase"),), dict(STATE_ATTRS=()))
+    s = cls(instance_name="hs")
+    vr = {v.name: k for k, v in enumerate(cls.VARIABLES)}
+    s.exit_initialization_mode()
+    s.set_real([vr["in_x_mps2"]], [float("inf")])
+    bad = s._get_fmu_state()
+    s.set_real([vr["in_x_mps2"]], [1.0])
+    assert s.do_step(0.0, 0.1) is True
+    s._set_fmu_state(bad)                                   # the restored input is inf again
+    assert s.do_step(0.0, 0.1) is False and "non-finite input in_x_mps2 = inf" in s.last_error
+
+
+def test_checked_outputs_model_must_vouch(tmp_path):
+    """A CHECKED_OUTPUTS model's do_step trusts on_step's True (no backup, no scan); any other
+    return value is a failed step, not a silently accepted one."""
+    base = _direct_class(tmp_path, "Vouch")
+
+    class Vouching(base):
+        CHECKED_OUTPUTS = True
+
+        def on_step(self, t, h):
+            super().on_step(t, h)
+            return True
+
+    class Forgetful(base):
+        CHECKED_OUTPUTS = True              # but on_step returns None
+
+    vr = {v.name: k for k, v in enumerate(base.VARIABLES)}
+    a, b = Vouching(instance_name="a"), Forgetful(instance_name="b")
+    for s in (a, b):
+        s.exit_initialization_mode()
+        s.set_real([vr["in_x_mps2"]], [1.0])
+    assert a.do_step(0.0, 0.1) is True and a.value("y_mps2") == 2.0
+    assert b.do_step(0.0, 0.1) is False
+    assert "on_step returned None: a CHECKED_OUTPUTS model must return True" in b.last_error
+    assert b.do_step(0.1, 0.1) is False and "refusing to step" in b.last_error

@@ -333,6 +333,10 @@ class SpecSlave(Fmi2Slave):
     #: False: a failed step returns fmi2Discard (instance stays usable; fmpy.simulate_fmu then
     #: silently ends the run early!). True: fmi2Fatal, which every master reports as a failure.
     STEP_ERRORS_FATAL: bool = False
+    #: True: on_step vouches for its outputs -- it returns True after writing only finite values,
+    #: or raises before writing any (its kernels check them where that is cheap) -- so do_step
+    #: neither backs up nor scans the outputs. False: do_step checks them after every step.
+    CHECKED_OUTPUTS: bool = False
     #: FMU state (fmi2Get/SetFMUstate, fmi2(De)SerializeFMUstate): the instance attributes that hold
     #: the slave's *whole* internal state beyond the variable stores, e.g. ``("core",)``; they are
     #: deep-copied (pickled when serialized) together with the stores in one go, so objects shared
@@ -433,6 +437,7 @@ class SpecSlave(Fmi2Slave):
         self.start_time, self.stop_time, self.tolerance = 0.0, None, None
         self._initialized = False
         self._step_failed = ""  # latched on_step failure: internal state may be inconsistent
+        self._inputs_suspect = True  # an input may be non-finite: do_step checks them (set_real's hint)
         self._in_hook = False   # inside on_initialize/on_step (not directly called by the wrapper)
         # pythonfmu's variable objects reach the instance through a weak reference: with bound
         # methods they would form a reference cycle per variable, and a freed instance would
@@ -527,41 +532,58 @@ class SpecSlave(Fmi2Slave):
         self._initialized = True
 
     def do_step(self, current_time, step_size):
+        # the per-step path: two flags, on_step, and the output check unless on_step vouches for
+        # its outputs (returns True, see on_step); everything else only when something is wrong
         try:
-            return self._do_step(current_time, step_size)
+            if self._step_failed or self._inputs_suspect:
+                refused = self._refusal(current_time)
+                if refused:  # nothing was computed: the master may fix the input and retry
+                    return self._step_error(refused)
+            out = self._OUT
+            previous = None if self.CHECKED_OUTPUTS else self.r[out].copy()
+            self._in_hook = True
+            try:
+                vouched = self.on_step(current_time, step_size)
+            except Exception as e:
+                return self._step_failed_with(current_time, e, previous)
+            finally:
+                self._in_hook = False
+            if self.CHECKED_OUTPUTS:
+                if vouched is True:
+                    return True
+                return self._step_failed_with(current_time, RuntimeError(
+                    f"on_step returned {vouched!r}: a CHECKED_OUTPUTS model must return True"), None)
+            if not math.isfinite(sum(self.r[out].tolist())):  # a hint (overflow too); then exactly
+                bad = self._nonfinite(out, self._OUT_NAMES)
+                if bad:
+                    return self._step_failed_with(current_time, FloatingPointError(
+                        "non-finite output " + ", ".join(f"{n} = {v!r}" for n, v in bad)), previous)
+            return True
         except Exception as e:
             if self.STEP_ERRORS_FATAL:
                 self._to_wrapper(e)
             # a bug in the checks themselves: still no exception towards the wrapper
             return self._step_error(f"t = {current_time!r} s: {self._describe(e)}")
 
-    def _do_step(self, current_time, step_size):
-        t = current_time
+    def _refusal(self, t) -> str:
+        """Why the step from ``t`` is refused ("" if it is not): an earlier failed step, or a
+        non-finite input (checked only after a set that may have stored one: set_real's hint)."""
         if self._step_failed:
-            return self._step_error(f"t = {t!r} s: refusing to step after an earlier error: "
-                                    f"{self._step_failed}")
-        r = self.r
-        if not math.isfinite(sum(r[self._IN].tolist())):  # fast check; the names only on failure
-            bad = self._nonfinite(self._IN, self._IN_NAMES)
-            if bad:  # nothing was computed: the master may fix the input and retry
-                return self._step_error(f"t = {t!r} s: non-finite input "
-                                        + ", ".join(f"{n} = {v!r}" for n, v in bad))
-        out = self._OUT
-        previous = r[out].copy()  # restored on failure so that no NaN is ever emitted
-        try:
-            self._in_hook = True
-            try:
-                self.on_step(current_time, step_size)
-            finally:
-                self._in_hook = False
-            if not math.isfinite(sum(r[out].tolist())):
-                bad = self._nonfinite(out, self._OUT_NAMES)
-                raise FloatingPointError("non-finite output " + ", ".join(f"{n} = {v!r}" for n, v in bad))
-        except Exception as e:
-            self.r[out] = previous
-            self._step_failed = f"t = {t!r} s: on_step failed: {self._describe(e)}"
-            return self._step_error(self._step_failed)
-        return True
+            return f"t = {t!r} s: refusing to step after an earlier error: {self._step_failed}"
+        bad = self._nonfinite(self._IN, self._IN_NAMES)
+        if bad:
+            return f"t = {t!r} s: non-finite input " + ", ".join(f"{n} = {v!r}" for n, v in bad)
+        self._inputs_suspect = False
+        return ""
+
+    def _step_failed_with(self, t, e: Exception, previous) -> bool:
+        """Latch a failure of on_step (or of its outputs): no NaN is ever left in the outputs.
+        ``previous`` = the outputs before the step, restored; None for a CHECKED_OUTPUTS model,
+        which writes no output before it raises."""
+        if previous is not None:
+            self.r[self._OUT] = previous
+        self._step_failed = f"t = {t!r} s: on_step failed: {self._describe(e)}"
+        return self._step_error(self._step_failed)
 
     # ---- hooks ---------------------------------------------------------------------------------
     def on_initialize(self):
@@ -569,7 +591,8 @@ class SpecSlave(Fmi2Slave):
 
     @abstractmethod
     def on_step(self, t: float, h: float):
-        """Advance from ``t`` to ``t + h``: read inputs from the stores, write outputs."""
+        """Advance from ``t`` to ``t + h``: read inputs from the stores, write outputs. With
+        CHECKED_OUTPUTS it must return True (its outputs are finite) or raise having written none."""
 
     # ---- get/set -------------------------------------------------------------------------------
     def _lookup(self, typ: str, vrs, setting: bool, values=None):
@@ -621,6 +644,8 @@ class SpecSlave(Fmi2Slave):
             if idx is None:
                 idx = self._lookup("Real", vrs, True, values)
             self.r[idx] = values
+            if not math.isfinite(sum(values)):  # a hint (overflow too): do_step checks exactly
+                self._inputs_suspect = True
         except Exception as e:
             self._to_wrapper(e)
 
@@ -709,6 +734,7 @@ class SpecSlave(Fmi2Slave):
                     old[:] = v
                 else:
                     self.__dict__[n] = v
+            self._inputs_suspect = True
         except Exception as e:
             self._to_wrapper(e, "fmi2SetFMUstate: ")
 
