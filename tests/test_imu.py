@@ -1,10 +1,9 @@
 """Sensor model: closed forms for the deterministic terms, determinism and the paper's noise level."""
-import math
 
 import numpy as np
 import pytest
 
-from sins_core import imu, noise
+from sins_core import imu
 
 H = 0.01
 
@@ -118,3 +117,43 @@ def test_one_triads_noise_does_not_change_the_others_realization():
         m.start(np.zeros(3), f)
         runs.append(np.array([m.step(np.zeros(3), f, np.zeros(3), f * H, H)[0] for _ in range(200)]))
     assert np.array_equal(runs[0], runs[1])
+
+
+def test_non_finite_measurement_raises_and_writes_nothing():
+    """A measurement that overflows (an absurd bias on a large input) raises before ``out`` is
+    touched: the Imu FMU relies on this to emit only finite values (CHECKED_OUTPUTS)."""
+    big = imu.TriadErrors(bias=(1e308, 0.0, 0.0))
+    m = imu.ImuModel(imu.ImuErrors(accel=big), seed=1)
+    m.start(np.zeros(3), np.zeros(3))
+    x = np.zeros(12)
+    x[3] = 1.7e308                                       # f_x + bias = inf
+    out = np.full(12, 7.0)
+    with pytest.raises(FloatingPointError, match="measured values are not finite"):
+        m.step_into(x, 0.01, out)
+    np.testing.assert_array_equal(out, 7.0)
+
+
+def test_copies_keep_the_workspace_views_bound():
+    """Deep copies and pickles of a model (FMU states) re-make the triads' views of their
+    workspace, so a restored model steps exactly like the original."""
+    import copy
+    import pickle
+
+    m = imu.ImuModel(imu.errors_from_parameters(imu.DEFAULTS.__getitem__), seed=4)
+    x = np.array([0.01, -0.02, 0.03, 0.1, 9.8, -0.2, 1e-4, -2e-4, 3e-4, 1e-3, 0.098, -2e-3])
+    m.start(x[0:3], x[3:6])
+    out = np.zeros(12)
+    for _ in range(3):
+        m.step_into(x, 0.01, out)
+    copies = [copy.deepcopy(m), pickle.loads(pickle.dumps(m))]
+    for c in copies:
+        for tri in (c.gyro, c.accel):
+            assert tri.st.base is tri.ws and tri.cst.base is tri.ws and tri.x0.base is tri.ws
+    ref = []
+    for _ in range(300):                                 # across a block of normals
+        m.step_into(x, 0.01, out)
+        ref.append(out.copy())
+    for c in copies:
+        for k in range(300):
+            c.step_into(x, 0.01, out)
+            np.testing.assert_array_equal(out, ref[k])

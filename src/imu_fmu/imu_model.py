@@ -28,6 +28,7 @@ class Imu(SpecSlave):
     DESCRIPTION = ("Strapdown IMU with deterministic sensor errors and Allan-variance noise: true rates, "
                    "specific forces and increments in, measured ones out")
     DEFAULT_EXPERIMENT = dict(start=0.0, stop=14000.0, step=0.01)
+    CHECKED_OUTPUTS = True  # ImuModel.step_into writes only finite values
     STATE_ATTRS = ("model", "_in", "_out")  # FMU state: the whole ImuModel (generators, noise states)
     UNITS = {"rad/sqrt(s)": None, "m/s/sqrt(s)": None, "rad/s/sqrt(s)": None, "m/s2/sqrt(s)": None}
     DISPLAY_UNITS = {"deg/sqrt(h)": ("rad/sqrt(s)", 180.0 / math.pi * 60.0)}
@@ -46,9 +47,12 @@ class Imu(SpecSlave):
         self.model = imu.ImuModel(imu.errors_from_parameters(self.value), self.value("seed"))
         self._in = self.span("in_omega_ib_b_x_radps", "in_dv_z_mps")
         self._out = self.span("omega_ib_b_x_radps", "dv_z_mps")
+        # views of the store (FMU-state restores write the store in place, so they stay valid)
+        self._x, self._y = self.r[self._in], self.r[self._out]
         x = self.r[self._in]
         w, f = self.model.start(x[0:3], x[3:6])
         self.r[self._out] = np.concatenate((w, f, np.zeros(6)))
 
     def on_step(self, t, h):
-        self.model.step_into(self.r[self._in], h, self.r[self._out])
+        self.model.step_into(self._x, h, self._y)  # writes finite values or raises before writing
+        return True

@@ -143,20 +143,34 @@ class _Triad:
         self.noisy = not err.noise_is_zero()
         self.disc = None
         self.disc_h = None
-        self.x0 = None
-        # kernel arrays: constants (imu_kernels.C_*), flags, packed noise state, outputs
-        self.cst = np.zeros((IK.N_CST, 3))
+        # kernel arrays, views of one workspace (imu_kernels.W_*): last true sample x0, constants
+        # (imu_kernels.C_*), flags, packed noise state, outputs
+        self.ws = np.zeros(IK.N_WS)
+        self._bind_views()
         self.cst[IK.C_SF], self.cst[IK.C_ASYM], self.cst[IK.C_K2], self.cst[IK.C_BIAS] = (
             self.sf, self.asym, self.k2, self.bias)
         self.cst[IK.C_M0:IK.C_M0 + 3] = self.one_plus_m
-        self.flags = np.array([self.det, self.nonlinear, self.mis, self.noisy], dtype=np.bool_)
-        self.st = np.zeros((4, 3))
+        self.flags[:] = (self.det, self.nonlinear, self.mis, self.noisy)
         if self.noisy:
             state = noise.new_state(3, list(err.noise), rng)
             self.st[IK.S_GM], self.st[IK.S_RRW], self.st[IK.S_REM], self.st[IK.S_W] = (
                 state.gm, state.rrw, state.remainder, state.w)
-        self.out = np.zeros(6)
-        self.zbuf, self.zi = _NO_Z[:0], 0
+        self.zbuf, self.zi = _NO_Z_BLOCK, 1            # empty: the first step draws a block
+
+    _VIEWS = ("x0", "cst", "flags", "st", "out")
+
+    def _bind_views(self):
+        for name, view in zip(self._VIEWS, IK.views(self.ws)):
+            setattr(self, name, view)
+
+    # copies (FMU state, pickling) carry the workspace only and re-make its views: a deep copy
+    # would otherwise turn each view into an array of its own, detached from the kernel's
+    def __getstate__(self):
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._bind_views()
 
     def _shape(self, v):
         return self.one_plus_m @ v if self.mis else v
@@ -195,25 +209,26 @@ class _Triad:
                        (IK.C_RL22, d.rrw_l22), (IK.C_Q, d.q), (IK.C_QW, d.Q)):
             self.cst[row] = v
 
-    def _normals(self, rng):
-        """The next step's 6 x 3 standard normals, drawn Z_BLOCK steps at a time (the generator
-        fills arrays in order, so the stream is the one of per-step draws, bit for bit)."""
-        if self.zi >= len(self.zbuf):
-            self.zbuf, self.zi = rng.standard_normal((self.Z_BLOCK, 6, 3)), 0
-        z = self.zbuf[self.zi]
-        self.zi += 1
-        return z
-
-    def normals_for(self, h, rng):
-        """The normals of the next step of length h (updating the discretization if h changed)."""
+    def next_normals(self, h, rng):
+        """(block, index): the next step's 6 x 3 standard normals are ``block[index]``; they are
+        drawn Z_BLOCK steps at a time (the generator fills arrays in order, so the stream is the
+        one of per-step draws, bit for bit). Updates the discretization if h changed."""
         if not self.noisy:
-            return _NO_Z
+            return _NO_Z_BLOCK, 0
         if self.disc_h != h:
             self._discretize(h)
-        return self._normals(rng)
+        if self.zi >= len(self.zbuf):
+            self.zbuf, self.zi = rng.standard_normal((self.Z_BLOCK, 6, 3)), 0
+        self.zi += 1
+        return self.zbuf, self.zi - 1
+
+    def normals_for(self, h, rng):
+        """The normals of the next step of length h (a 6 x 3 view of :meth:`next_normals`)."""
+        block, k = self.next_normals(h, rng)
+        return block[k]
 
 
-_NO_Z = np.zeros((6, 3))
+_NO_Z_BLOCK = np.zeros((1, 6, 3))  # a noise-free triad's "normals" (never read)
 
 
 class ImuModel:
@@ -233,7 +248,7 @@ class ImuModel:
     def start(self, omega, f):
         """Measured samples at the start time (no increment yet)."""
         omega, f = np.asarray(omega, float), np.asarray(f, float)
-        self.gyro.x0, self.accel.x0 = omega.copy(), f.copy()
+        self.gyro.x0[:], self.accel.x0[:] = omega, f
         if self.ideal:
             return omega, f
         return self.gyro.sample(omega) + self.gyro.noise_now(), self.accel.sample(f) + self.accel.noise_now()
@@ -249,20 +264,24 @@ class ImuModel:
 
     def step_into(self, x, h, out):
         """:meth:`step` on packed arrays: ``x`` = (omega, f, dtheta, dv) true (12), ``out`` the
-        measured ones (12) in the same layout."""
+        measured ones (12) in the same layout. Writes only finite values: a non-finite input
+        (ValueError) or measurement (FloatingPointError) raises with ``out`` untouched."""
         if self.ideal:
             if not np.all(np.isfinite(x)):
                 raise ValueError(f"input: true samples / increments {x.tolist()!r} are not finite")
             out[:] = x
             return
         g, a = self.gyro, self.accel
-        if g.disc_h == h and a.disc_h == h and g.zi < g.Z_BLOCK and a.zi < a.Z_BLOCK:
-            zg, za = g.zbuf[g.zi], a.zbuf[a.zi]       # the usual step: both triads noisy, same h
-            g.zi += 1
-            a.zi += 1
+        ig, ia = g.zi, a.zi
+        if g.disc_h == h and a.disc_h == h and ig < g.Z_BLOCK and ia < a.Z_BLOCK:
+            zg, za = g.zbuf, a.zbuf               # the usual step: both triads noisy, same h
+            g.zi, a.zi = ig + 1, ia + 1
         else:
-            zg, za = g.normals_for(h, self.rng_gyro), a.normals_for(h, self.rng_accel)
-        bad = IK.imu_step(x, h, g.x0, g.cst, g.flags, g.st, zg, g.out, a.x0, a.cst, a.flags, a.st, za, a.out, out)
+            (zg, ig), (za, ia) = g.next_normals(h, self.rng_gyro), a.next_normals(h, self.rng_accel)
+        bad = IK.imu_step(x, h, g.ws, zg, ig, a.ws, za, ia, out)
+        if bad == 3:
+            raise FloatingPointError(f"measured values are not finite for the true input {x.tolist()!r} "
+                                     f"(gyro {g.out.tolist()!r}, accelerometer {a.out.tolist()!r})")
         if bad:
             what, sel = ("gyro", [0, 1, 2, 6, 7, 8]) if bad == 1 else ("accelerometer", [3, 4, 5, 9, 10, 11])
             raise ValueError(f"{what}: true sample / increment {x[sel].tolist()!r} is not finite")

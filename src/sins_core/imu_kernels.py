@@ -20,6 +20,17 @@ C_WHITE, C_PHI, C_GAIN, C_L11, C_L21, C_L22, C_RL11, C_RL21, C_RL22, C_Q, C_QW =
 N_CST = 18
 S_GM, S_RRW, S_REM, S_W = 0, 1, 2, 3
 F_DET, F_NONLIN, F_MIS, F_NOISY = 0, 1, 2, 3
+# A triad's arrays live in one float64 workspace (``_Triad.ws``), so that the per-step call
+# passes one array per triad: numba's dispatcher costs ~0.1-0.2 us per array argument, more than
+# the step's arithmetic. Layout: cst (N_CST x 3), st (4 x 3), x0 (3), out (6), flags (4, 0/1).
+W_CST, W_ST, W_X0, W_OUT, W_FLAGS = 0, 3 * N_CST, 3 * N_CST + 12, 3 * N_CST + 15, 3 * N_CST + 21
+N_WS = W_FLAGS + 4
+
+
+def views(ws):
+    """(x0, cst, flags, st, out) of a triad workspace, as views (Python side and kernels)."""
+    return (ws[W_X0:W_X0 + 3], ws[W_CST:W_ST].reshape((N_CST, 3)), ws[W_FLAGS:W_FLAGS + 4],
+            ws[W_ST:W_X0].reshape((4, 3)), ws[W_OUT:W_OUT + 6])
 
 
 @njit
@@ -44,16 +55,16 @@ def triad_step(x0, x1, d, h, cst, flags, st, z, out):
         if not (math.isfinite(x1[i]) and math.isfinite(d[i])):
             return False
     y = np.empty(3)
-    if flags[F_DET]:
+    if flags[F_DET] != 0.0:
         for i in range(3):
             v = cst[C_SF, i] * x1[i]
-            if flags[F_NONLIN]:
+            if flags[F_NONLIN] != 0.0:
                 v = v + cst[C_ASYM, i] * abs(x1[i]) + cst[C_K2, i] * x1[i] * x1[i]
             y[i] = v
-        _shape(cst, y, flags[F_MIS], 1.0, out, 0)
+        _shape(cst, y, flags[F_MIS] != 0.0, 1.0, out, 0)
         for i in range(3):
             v = cst[C_SF, i] * d[i]
-            if flags[F_NONLIN]:
+            if flags[F_NONLIN] != 0.0:
                 # integrals of |x| and x^2 along the straight line x0 -> x1 over the step
                 a, b = x0[i], x1[i]
                 a0, a1 = abs(a), abs(b)
@@ -64,13 +75,13 @@ def triad_step(x0, x1, d, h, cst, flags, st, z, out):
                 i_sq = (a * a + a * b + b * b) / 3.0
                 v = v + h * (cst[C_ASYM, i] * i_abs + cst[C_K2, i] * i_sq)
             y[i] = v
-        _shape(cst, y, flags[F_MIS], h, out, 3)
+        _shape(cst, y, flags[F_MIS] != 0.0, h, out, 3)
     else:
         for i in range(3):
             out[i], out[3 + i] = x1[i], d[i]
     for i in range(3):
         x0[i] = x1[i]
-    if not flags[F_NOISY]:
+    if flags[F_NOISY] == 0.0:
         return True
     for i in range(3):
         white = cst[C_WHITE, i] * z[0, i]
@@ -90,14 +101,24 @@ def triad_step(x0, x1, d, h, cst, flags, st, z, out):
     return True
 
 
+_views = njit(views)
+
+
 @njit
-def imu_step(x, h, x0g, cg, fg, sg, zg, og, x0a, ca, fa, sa, za, oa, out):
+def imu_step(x, h, wg, zg, ig, wa, za, ia, out):
     """Both triads in one call: ``x`` = true (omega, f, dtheta, dv) (12), ``out`` the measured
-    ones in the same layout. Returns 0, or 1 / 2 if the gyro / accelerometer input is not finite."""
-    if not triad_step(x0g, x[0:3], x[6:9], h, cg, fg, sg, zg, og):
+    ones in the same layout; ``wg``/``wa`` the triads' workspaces, ``zg[ig]``/``za[ia]`` their
+    step's normals. Returns 0, or 1 / 2 if the gyro / accelerometer input is not finite, or 3 if a
+    measured value is not (``out`` is then left unchanged)."""
+    x0g, cg, fg, sg, og = _views(wg)
+    x0a, ca, fa, sa, oa = _views(wa)
+    if not triad_step(x0g, x[0:3], x[6:9], h, cg, fg, sg, zg[ig], og):
         return 1
-    if not triad_step(x0a, x[3:6], x[9:12], h, ca, fa, sa, za, oa):
+    if not triad_step(x0a, x[3:6], x[9:12], h, ca, fa, sa, za[ia], oa):
         return 2
+    for i in range(6):
+        if not (math.isfinite(og[i]) and math.isfinite(oa[i])):
+            return 3
     for i in range(3):
         out[i], out[3 + i], out[6 + i], out[9 + i] = og[i], oa[i], og[3 + i], oa[3 + i]
     return 0
