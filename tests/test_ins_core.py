@@ -181,3 +181,38 @@ def test_schuler_oscillation_matches_error_theory():
     assert t[np.argmin(north)] == pytest.approx(math.pi / ws, rel=0.01)   # extreme at half a period
     k = np.argmin(np.abs(t - 1000.0))
     assert out["err_heading_deg"][k] * DEG == pytest.approx(U * eps0 * t[k], rel=0.01)
+
+
+def test_copies_keep_the_workspace_views_bound():
+    """Deep copies and pickles of an InsCore (FMU states) re-make the views of its kernel
+    workspace: a copy taken in the quaternion form continues bit-identically through the switch
+    back to Euler-Krylov (564 s; the tolerances and the input history live in the workspace)."""
+    import copy
+    import pickle
+
+    tp, h, n_copy, n = FAST_POLE, 0.01, 54000, 3000
+    track = T.Track(tp)
+    ts = h * np.arange(n_copy + n + 1)
+    tr = T.truth(track, ts)
+    dth, dv = T.increments(track, ts[:-1], ts[1:])
+    core = I.InsCore(_ins_for(tp, align_end_s=0.0))
+    core.set_inputs0(tr["omega_ib_b"][0], tr["f_b"][0], tr["alt_m"][0])
+
+    def run(c, j0, j1):
+        forms = []
+        for j in range(j0, j1):
+            c.step(ts[j], h, tr["omega_ib_b"][j + 1], tr["f_b"][j + 1], dth[j], dv[j], tr["alt_m"][j + 1])
+            forms.append(c.form)
+        return c.outputs_array().copy(), forms
+
+    run(core, 0, n_copy)
+    assert core.form == I.QUATERNION
+    copies = [copy.deepcopy(core), pickle.loads(pickle.dumps(core))]
+    for c in copies:
+        assert c.hist.base is c._ws and c._k.base is c._ws and c.prm.base is c._ws
+    out, forms = run(core, n_copy, n_copy + n)
+    assert forms[-1] == I.EULER                 # the window holds the switch
+    for c in copies:
+        out_c, forms_c = run(c, n_copy, n_copy + n)
+        assert forms_c == forms
+        np.testing.assert_array_equal(out_c, out)

@@ -9,7 +9,6 @@ after the bundle check (see fmu_adapter.base.reexecuted_by_pythonfmu).
 """
 import math
 
-import numpy as np
 
 from fmu_adapter import SpecSlave, Var
 from sins_core import ins  # imported by ins_slave after its bundle check
@@ -75,6 +74,7 @@ class Ins(SpecSlave):
     DESCRIPTION = ("Strapdown INS switching between Euler-Krylov and quaternion algorithms "
                    "(pole crossing, loops); alignment by levelling and gyrocompassing; Schuler-tuned navigation")
     DEFAULT_EXPERIMENT = dict(start=0.0, stop=14000.0, step=0.01)
+    CHECKED_OUTPUTS = True  # InsCore.step_packed raises on non-finite outputs (kernel-checked)
     STATE_ATTRS = ("core", "_in", "_out")  # FMU state: the whole InsCore, deep-copied (fmu_adapter.base)
     VARIABLES = tuple(
         [Var("algorithm", "String", "parameter", start="switching", choices=ins.ALGORITHMS,
@@ -94,7 +94,7 @@ class Ins(SpecSlave):
         self._in = self.span("omega_ib_b_x_radps", "alt_aid_m")
         self._out = self.span("lat_rad", "psi_free_rad")
         self._int_idx = tuple(self.IIDX[n] for n in ("algorithm_active", "mode", "vertical_form", "status", "substeps"))
-        x = self.r[self._in]
+        self._x = x = self.r[self._in]  # a view (FMU-state restores write the store in place)
         self.core.set_inputs0(x[0:3], x[3:6], x[12])
         self._write()
 
@@ -107,10 +107,11 @@ class Ins(SpecSlave):
     def on_step(self, t, h):
         core = self.core
         try:
-            core.step_packed(t, h, self.r[self._in])
+            core.step_packed(t, h, self._x)
         finally:
             self.i[self._int_idx[3]] = core.status
         if core.events:
             for te, what in core.pop_events():
                 self.log(f"t = {te!r} s: {what}")
         self._write()
+        return True  # step_packed raises on a non-finite state or output, before _write

@@ -14,7 +14,8 @@ import math
 
 import numpy as np
 
-from .rotations import dcm_to_quat, quat_mul, quat_axis
+from .jit import njit
+from .rotations import dcm_to_quat, qaxis_s, qmul_s, quat_mul, quat_axis
 
 EARTH_RADIUS_M = 6371000.0
 EARTH_RATE_RADPS = 7.292115e-5
@@ -47,6 +48,15 @@ def q_n_e(lat_rad, lon_rad):
     ``C_n^e = R3(lon) R2(-lat) C_n^e(0, 0)`` where at (0, 0) north = z_e, up = x_e, east = y_e.
     """
     return quat_mul(quat_mul(quat_axis(3, lon_rad), quat_axis(2, -np.asarray(lat_rad, float))), Q_X0_E)
+
+
+_Q_X0_E_T = tuple(float(x) for x in Q_X0_E)
+
+
+@njit
+def q_n_e_s(lat_rad, lon_rad):
+    """:func:`q_n_e` of one point as a 4-tuple, for the compiled kernels (same operations)."""
+    return qmul_s(qmul_s(qaxis_s(3, lon_rad), qaxis_s(2, -lat_rad)), _Q_X0_E_T)
 
 
 def ecef_from_geo(lat_rad, lon_rad, alt_m, radius_m=EARTH_RADIUS_M):

@@ -131,14 +131,14 @@ class InsCore:
         self.h_try = p.max_step_s
         self.substeps = 0
         self.events = []            # (t, text) since the last call of pop_events
-        # input history for the polynomials (layout: ins_kernels.H_*) and the kernels' work arrays
-        self.hist = np.zeros(K.N_HIST)
-        self.prm = np.zeros(K.N_PRM)
+        # input history for the polynomials (layout: ins_kernels.H_*) and the kernels' work arrays,
+        # all views of one workspace (ins_kernels.W_*)
+        self._ws = np.zeros(K.N_WS)
+        self._bind_views()
         self.prm[K.P_R], self.prm[K.P_U], self.prm[K.P_MU] = p.earth_radius_m, p.earth_rate_radps, self.mu
         self.prm[K.P_KH1], self.prm[K.P_KH2], self.prm[K.P_VEGAIN] = self.k_h1, self.k_h2, p.polar_veast_gain
-        self._coef, self._ch = np.zeros((5, 6)), np.zeros(3)
-        self._k, self._ytmp, self._u, self._fail = np.zeros((7, 12)), np.zeros(12), np.zeros(6), np.zeros(4)
-        self._x, self._out = np.zeros(K.N_IN), np.zeros(K.N_OUT)
+        self._x = np.zeros(K.N_IN)
+        self._step_consts = (p.rtol, p.max_step_s, dopri.MIN_STEP_S)
         self._out_valid = False     # _out holds the outputs of the current state (the step kernel's)
         # start in Euler form unless quaternion-only; attitude given w.r.t. the geographic frame
         self.form = QUATERNION if p.algorithm == "quaternion" else EULER
@@ -158,6 +158,26 @@ class InsCore:
             self._quiet_lat, self._quiet_pitch = p.lat_to_quat_rad, p.pitch_to_quat_rad
         else:
             self._quiet_lat = self._quiet_pitch = -1.0
+
+    _VIEWS = ("hist", "prm", "_atol", "_coef", "_ch", "_k", "_ytmp", "_u", "_fail", "_out")
+
+    def _bind_views(self):
+        for name, view in zip(self._VIEWS, K.views(self._ws)):
+            setattr(self, name, view)
+
+    # copies (FMU state, pickling) carry the workspace only and re-make its views: a deep copy
+    # would otherwise turn each view into an array of its own, detached from the kernels'
+    def __getstate__(self):
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._bind_views()
+
+    @property
+    def atol_vec(self):
+        """Absolute tolerances of the current form's state (a view of the workspace)."""
+        return self._atol[:self.y.size]
 
     # ------------------------------------------------------------------ state conversions
     def euler_to_quat_state(self, y, t):
@@ -191,10 +211,9 @@ class InsCore:
 
     def _set_atol(self):
         a, av = self.p.atol, self.p.atol_vel_mps
-        if self.form == EULER:
-            self.atol_vec = np.array([a] * 6 + [av, av, av, av])
-        else:
-            self.atol_vec = np.array([a] * 8 + [av, av, av, av])
+        n_ang = 6 if self.form == EULER else 8
+        self._atol[:] = 0.0
+        self._atol[:n_ang + 4] = [a] * n_ang + [av, av, av, av]
 
     # ------------------------------------------------------------------ flags
     def _vertical_form_for(self, lat):
@@ -295,9 +314,8 @@ class InsCore:
             self._set_alignment_phase(t0)
         t1 = t0 + h_step
         split = p.align_end_s if self.mode == ALIGNMENT and t0 < p.align_end_s < t1 - 1e-12 else -math.inf
-        h_next, n, finite, lat, pitch = K.step(
-            self.form, self.y, self.hist, x, t0, h_step, split, self.prm, self.atol_vec, p.rtol, p.max_step_s,
-            dopri.MIN_STEP_S, self.h_try, self._coef, self._ch, self._k, self._ytmp, self._u, self._fail, self._out)
+        h_next, n, finite, lat, pitch = K.step(self.form, self.y, x, self._ws, t0, h_step, split,
+                                               *self._step_consts, self.h_try)
         if n < 0:
             self._out_valid = False
             _, t, h_try, e = self._fail
@@ -316,7 +334,7 @@ class InsCore:
         if not (self.form == EULER and abs(lat) < self._quiet_lat and abs(pitch) < self._quiet_pitch):
             self._update_flags(lat, pitch)
         if not finite:
-            raise FloatingPointError(f"INS state became non-finite at t = {self.t:.6f} s")
+            raise FloatingPointError(f"INS state or outputs became non-finite at t = {self.t:.6f} s")
 
     def _sync_prm(self):
         """The mode-dependent entries of the kernels' parameter vector."""

@@ -32,6 +32,22 @@ N_IN = 13
 # outputs: lat, lon, alt, r_e (3), v_e (3), v_north, v_up, v_east, q_be (4), psi, theta, gamma, psi_free
 N_OUT = 20
 CASE_QUINTIC, CASE_CUBIC, CASE_MISSING = 0, 1, 2
+# The per-step arrays of an InsCore live in one float64 workspace, so that the step passes three
+# arrays (state, inputs, workspace): numba's dispatcher costs ~0.1-0.2 us per array argument.
+# Layout (offsets W_*): history, parameters, absolute tolerances (12, the first y.size used),
+# polynomial coefficients (5 x 6), altitude-aid polynomial (3), stage derivatives (7 x 12),
+# stage state (12), inputs at a stage (6), failure report (4), outputs (N_OUT).
+_SIZES = (("hist", N_HIST), ("prm", N_PRM), ("atol", 12), ("coef", 30), ("ch", 3), ("k", 84), ("ytmp", 12),
+          ("u", 6), ("fail", 4), ("out", N_OUT))
+(W_HIST, W_PRM, W_ATOL, W_COEF, W_CH, W_K, W_YTMP, W_U, W_FAIL, W_OUT, N_WS) = np.cumsum(
+    [0] + [n for _, n in _SIZES]).tolist()
+WS_NAMES = tuple(name for name, _ in _SIZES)
+
+
+def views(ws):
+    """The named arrays of a workspace (WS_NAMES order), as views of it."""
+    return (ws[W_HIST:W_PRM], ws[W_PRM:W_ATOL], ws[W_ATOL:W_COEF], ws[W_COEF:W_CH].reshape((5, 6)), ws[W_CH:W_K],
+            ws[W_K:W_YTMP].reshape((7, 12)), ws[W_YTMP:W_U], ws[W_U:W_FAIL], ws[W_FAIL:W_OUT], ws[W_OUT:N_WS])
 
 # Dormand-Prince 5(4) tableau (as in sins_core.dopri)
 _C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
@@ -43,12 +59,6 @@ for _s, _row in enumerate(((), (1 / 5,), (3 / 40, 9 / 40), (44 / 45, -56 / 15, 3
     _A[_s, :len(_row)] = _row
 _E = _A[6] - np.array([5179 / 57600, 0.0, 7571 / 16695, 393 / 640, -92097 / 339200, 187 / 2100, 1 / 40])
 _Q_X0_E = tuple(float(x) for x in earth.Q_X0_E)
-
-
-@njit
-def _q_ne(lat, lon):
-    """Scalar :func:`sins_core.earth.q_n_e`."""
-    return qmul_s(qmul_s(qaxis_s(3, lon), qaxis_s(2, -lat)), _Q_X0_E)
 
 
 # ------------------------------------------------------------------ right-hand sides
@@ -328,15 +338,20 @@ def finish_step(form, y):
     return True
 
 
+_views = njit(views)
+
+
 @njit
-def step(form, y, hist, x, t0, h, t_split, prm, atol, rtol, max_step, min_step, h_try, coef, ch, k, ytmp, u,
-         fail, out):
+def step(form, y, x, ws, t0, h, t_split, rtol, max_step, min_step, h_try):
     """One communication step [t0, t0 + h] in place: the input polynomials from the history and
     ``x``, Dormand-Prince (stopping at ``t_split`` if t0 < t_split < t0 + h: the alignment ends
     there, prm[P_ALIGN] is cleared from it on), quaternion renormalization, history update and the
-    outputs at t0 + h into ``out``. Returns (h_next, n_accepted, finite, latitude, pitch);
-    n_accepted < 0: the step size fell below ``min_step`` (``fail`` says where), nothing after
-    the integration was done."""
+    outputs at t0 + h into ``out``; the arrays other than the state ``y`` and the inputs ``x`` are
+    views of the workspace ``ws`` (W_*). Returns (h_next, n_accepted, finite (the state and the
+    outputs), latitude, pitch); n_accepted < 0: the step size fell below ``min_step`` (``fail``
+    says where), nothing after the integration was done."""
+    hist, prm, atol_all, coef, ch, k, ytmp, u, fail, out = _views(ws)
+    atol = atol_all[:y.size]
     case = input_polys(hist, x, h, coef, ch)
     inv_h = 1.0 / h
     t1 = t0 + h
@@ -360,6 +375,9 @@ def step(form, y, hist, x, t0, h, t_split, prm, atol, rtol, max_step, min_step, 
     push_history(hist, x, h, case)
     lat, pitch = lat_pitch(form, y)
     outputs(form, y, t1, prm, out)
+    for i in range(out.size):
+        if not math.isfinite(out[i]):
+            finite = False
     return h_try, n, finite, lat, pitch
 
 
@@ -385,7 +403,7 @@ def outputs(form, y, t, prm, out):
         psi_c, th, ga, phi, lam, kap = y[0], y[1], y[2], y[3], y[4], y[5]
         v1, v3, h, vu = y[6], y[7], y[8], y[9]
         q_bc = euler_krylov_to_q_s(psi_c, th, ga)
-        q_ce = qmul_s(_q_ne(phi, lam), qaxis_s(2, kap))
+        q_ce = qmul_s(earth.q_n_e_s(phi, lam), qaxis_s(2, kap))
         psi_free = psi_c
     else:
         q_bc = (y[0], y[1], y[2], y[3])
@@ -401,7 +419,7 @@ def outputs(form, y, t, prm, out):
     lat = math.atan2(r_e2, math.hypot(r_e0, r_e1))
     lon = math.atan2(r_e1, r_e0)
     q_be = qmul_s(q_ce, q_bc)
-    q_ne = _q_ne(lat, lon)
+    q_ne = earth.q_n_e_s(lat, lon)
     psi, th, ga = euler_krylov_s(qmul_s(qconj_s(q_ne), q_be))
     n = dcm_s(q_ne)
     out[0], out[1], out[2] = lat, lon, h
