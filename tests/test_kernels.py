@@ -130,7 +130,7 @@ def test_triad_kernel_matches_reference(kind):
     tri = imu._Triad(err, np.random.default_rng(3))
     state = noise.NoiseState(gm=tri.st[IK.S_GM].copy(), rrw=tri.st[IK.S_RRW].copy(),
                              remainder=tri.st[IK.S_REM].copy(), w=tri.st[IK.S_W].copy())
-    tri.x0 = np.array([0.3, -0.2, 0.05])
+    tri.x0[:] = [0.3, -0.2, 0.05]             # in place: x0 is a view of the kernel workspace
     h = 0.01
     zs = np.random.default_rng(100).standard_normal((tri.Z_BLOCK, 6, 3))
 
@@ -219,23 +219,184 @@ def test_block_drawn_normals_are_the_per_step_stream():
         np.testing.assert_array_equal(oa, ob)
 
 
-@pytest.mark.parametrize("scenario,k0", [("loop", 0), ("loop", 199000), ("loop", 200500), ("loop", 202500),
-                                         ("pole_crossing", 99990), ("pole_crossing", 1000000)])
-def test_truth_increment_kernel_is_the_vectorised_computation(scenario, k0):
-    """The compiled per-point kinematics (trajectory_kernels) give the vectorised numpy
-    computation's Gauss-Legendre increments bit for bit: at rest, accelerating, rocking in,
-    through each phase of the loop and at cruise near the pole."""
+# 1500 steps of 0.01 s from k0: at rest, accelerating, rocking in, through each phase of the loop,
+# over the end of the acceleration (breakpoints 1555.55... and 1565.55... inside steps) and at
+# cruise near the pole
+TRUTH_PHASES = [("loop", 0), ("loop", 199000), ("loop", 200500), ("loop", 202500), ("pole_crossing", 99990),
+                ("pole_crossing", 155400), ("pole_crossing", 1000000)]
+
+
+def _track(scenario):
     from sins_core import trajectory as T
     from sins_fmu import montecarlo as mc
 
     tp, *_ = mc._direct_parameters(scenario, {})
-    track = T.Track(tp)
-    ks = np.arange(k0, k0 + 1500)
-    ta, tb = ks * 0.01, (ks + 1) * 0.01
-    ref = T._gl_integrate_vectorised(track, ta, tb)
+    return T.Track(tp)
+
+
+def _steps(k0, n=1500, h=0.01):
+    ks = np.arange(k0, k0 + n)
+    return ks * h, (ks + 1) * h
+
+
+def _requires_numba():
     from sins_core import jit
     if not jit.ENABLED:
         pytest.skip("numba not active: the vectorised path is the only one")
+
+
+@pytest.mark.parametrize("scenario,k0", TRUTH_PHASES)
+def test_truth_increment_kernel_is_the_vectorised_computation(scenario, k0):
+    """The compiled per-point kinematics (trajectory_kernels) give the vectorised numpy
+    computation's Gauss-Legendre increments bit for bit."""
+    from sins_core import trajectory as T
+
+    track = _track(scenario)
+    ta, tb = _steps(k0)
+    ref = T._gl_integrate_vectorised(track, ta, tb)
+    _requires_numba()
     got = T._gl_integrate(track, ta, tb)
     np.testing.assert_array_equal(got[0], ref[0])
     np.testing.assert_array_equal(got[1], ref[1])
+
+
+# Pose tolerance: the pose is the same arithmetic in both paths but for numpy's vectorised atan2,
+# hypot and arcsin (possibly SIMD, a few ulp) against libm's and einsum's order of summation, so it
+# agrees to ~2 ulp: 4e-16 max(1, |x|), |x| the largest component of the vector (r_e ~ 6.4e6 m ->
+# 2.6e-9 m). The Euler angles are ill-conditioned near theta = +-90 deg (the loop passes at
+# cos theta = 5e-5), so their bound is divided by cos theta.
+_POSE = (("lat_rad", 1), ("lon_rad", 1), ("r_e", 3), ("v_e", 3), ("q_be", 4))
+_EULER = ("psi_rad", "theta_rad", "gamma_rad")
+
+
+def _assert_pose_close(got, ref):
+    """got, ref: truth dicts (or column views of truth rows)."""
+    for name, w in _POSE:
+        a, b = np.asarray(got[name]).reshape(-1, w), np.asarray(ref[name]).reshape(-1, w)
+        scale = np.maximum(1.0, np.abs(b).max(axis=1, keepdims=True))
+        assert np.all(np.abs(a - b) <= 4e-16 * scale), name
+    cos_th = np.cos(np.asarray(ref["theta_rad"]))
+    for name in _EULER:
+        a, b = np.asarray(got[name]), np.asarray(ref[name])
+        assert np.all(np.abs(a - b) <= 4e-16 * np.maximum(1.0, np.abs(b)) / cos_th), name
+
+
+def _row_dict(rows):
+    from sins_core import trajectory as T
+
+    return {name: rows[:, T.ROW_COLUMNS[name].start] if w == 1 else rows[:, T.ROW_COLUMNS[name]]
+            for name, w in T.ROW_LAYOUT}
+
+
+@pytest.mark.parametrize("scenario,k0", TRUTH_PHASES)
+def test_compiled_truth_is_the_vectorised_truth(scenario, k0):
+    """trajectory.truth through the compiled kernel: omega_ib_b, f_b and the altitude (which drive
+    the IMU and INS) bit for bit as the vectorised reference, the pose to rounding (_POSE)."""
+    from sins_core import trajectory as T
+    from sins_core import trajectory_kernels as TK
+
+    track = _track(scenario)
+    _, tb = _steps(k0)
+    ref = T._truth_vectorised(track, tb)
+    _requires_numba()
+    got = T.truth(track, tb)
+    assert got.keys() == ref.keys()
+    for name in ("t", "alt_m", "omega_ib_b", "f_b"):
+        np.testing.assert_array_equal(got[name], ref[name])
+    _assert_pose_close(got, ref)
+    # body_rates, the per-point rates on their own
+    rates = [TK.body_rates(t, *track.kernel_data) for t in tb[::50]]
+    np.testing.assert_array_equal([r[0] for r in rates], ref["omega_ib_b"][::50])
+    np.testing.assert_array_equal([r[1] for r in rates], ref["f_b"][::50])
+
+
+def _vectorised_rows(track, ta, tb, monkeypatch):
+    """truth_rows on the numpy path (what runs without numba): the reference rows."""
+    from sins_core import trajectory as T
+
+    with monkeypatch.context() as m:
+        m.setattr(T.jit, "ENABLED", False)
+        return T.truth_rows(track, ta, tb)
+
+
+def _assert_rows_match(got, ref):
+    """Rows: altitude, rates and increments bit for bit, the pose to rounding."""
+    from sins_core import trajectory as T
+
+    exact = [T.ROW_COLUMNS[n] for n in ("alt_m", "omega_ib_b", "f_b", "dtheta", "dv")]
+    for c in exact:
+        np.testing.assert_array_equal(got[:, c], ref[:, c])
+    _assert_pose_close(_row_dict(got), _row_dict(ref))
+
+
+@pytest.mark.parametrize("scenario,k0", TRUTH_PHASES)
+def test_truth_rows_are_the_vectorised_truth_and_increments(scenario, k0, monkeypatch):
+    """The compiled block (trajectory_kernels.truth_block, the Trajectory FMU's rows) against
+    the vectorised truth and increments, breakpoints inside steps included (pole_crossing 155400)."""
+    from sins_core import trajectory as T
+
+    track = _track(scenario)
+    ta, tb = _steps(k0)
+    ref = _vectorised_rows(track, ta, tb, monkeypatch)
+    _requires_numba()
+    out = np.full((ta.size, T.ROW_WIDTH), np.nan)
+    got = T.truth_rows(track, ta, tb, out=out)
+    assert got is out
+    _assert_rows_match(got, ref)
+
+
+def test_steps_containing_breakpoints_are_split_as_increments_splits_them(monkeypatch):
+    """Steps with one, two or several breakpoints inside, or one on an end (not split): the
+    compiled increments equal trajectory.increments' sum over the pieces bit for bit."""
+    from sins_core import trajectory as T
+
+    track = _track("loop")
+    ta = np.array([999.995, 999.5, 1555.55, 1999.9, 1996.0, 2000.0, 2026.99, 2029.0])
+    tb = np.array([1000.005, 1010.5, 1555.56, 2003.1, 2031.0, 2000.01, 2027.0, 2030.01])
+    inside = [sum(a < b < c for b in track.breakpoints) for a, c in zip(ta, tb)]
+    assert inside == [1, 2, 1, 2, 4, 0, 0, 1]
+    ref = _vectorised_rows(track, ta, tb, monkeypatch)
+    _requires_numba()
+    got = T.truth_rows(track, ta, tb)
+    _assert_rows_match(got, ref)
+    # the split matters: the unsplit rule differs where a breakpoint is inside
+    dth, _ = T._gl_integrate(track, ta, tb)
+    inc = T.ROW_COLUMNS["dtheta"]
+    assert all(np.array_equal(dth[i], got[i, inc]) == (inside[i] == 0) for i in range(ta.size))
+
+
+_ROWS_SCRIPT = """
+import json, sys
+import numpy as np
+from sins_core import jit, trajectory, trajectory_kernels as TK
+from sins_fmu import montecarlo as mc
+out = {"jit": jit.ENABLED}
+for scenario, ta, tb in json.loads(sys.argv[1]):
+    track = trajectory.Track(mc._direct_parameters(scenario, {})[0])
+    ta, tb = np.array(ta), np.array(tb)
+    rows = np.empty((ta.size, trajectory.ROW_WIDTH))
+    TK.truth_block(ta, tb, trajectory._GL_X, trajectory._GL_W, np.array(track.breakpoints), *track.kernel_data, rows)
+    out[scenario] = rows.tolist()
+print(json.dumps(out))
+"""
+
+
+def test_plain_python_truth_block_is_the_compiled_one():
+    """trajectory_kernels.truth_block interpreted (SINS_CORE_JIT=0) and compiled, through the
+    loop's vertical and over the pole, with breakpoints inside steps: the same rows (the pose to
+    rounding: Python's math.hypot is not libm's)."""
+    from sins_core import trajectory as T
+
+    _requires_numba()
+    pa, pb = _steps(1008900, 300)
+    cases = [("loop", *_steps(200800, 300)),     # the pole, after two steps with breakpoints inside
+             ("pole_crossing", np.r_[1555.55, 1000.0, pa], np.r_[1555.56, 1560.0, pb])]
+    env = dict(os.environ, SINS_CORE_JIT="0", PYTHONPATH=str(SRC))
+    arg = json.dumps([(s, a.tolist(), b.tolist()) for s, a, b in cases])
+    run = subprocess.run([sys.executable, "-c", _ROWS_SCRIPT, arg], env=env, capture_output=True, text=True,
+                         timeout=600)
+    assert run.returncode == 0, run.stderr
+    plain = json.loads(run.stdout)
+    assert plain["jit"] is False
+    for scenario, ta, tb in cases:
+        _assert_rows_match(T.truth_rows(_track(scenario), ta, tb), np.array(plain[scenario]))

@@ -21,7 +21,9 @@ Euler-Krylov angles (rocking + the loop's pitch):
 Everything is vectorised over time; :func:`truth` returns the position, velocity, attitude,
 ``omega_ib_b`` and ``f_b`` at any times, :func:`increments` the exact integrals of ``omega_ib_b``
 and ``f_b`` over communication steps (Gauss-Legendre, split at every breakpoint of the profiles, so
-each piece is analytic and the quadrature converges to rounding).
+each piece is analytic and the quadrature converges to rounding), :func:`truth_rows` both as the
+Trajectory FMU's output rows. Where numba runs they are computed per point by the compiled
+:mod:`sins_core.trajectory_kernels` (the numpy forms here stay the reference and the fallback).
 """
 import math
 from dataclasses import dataclass, field
@@ -273,8 +275,47 @@ def _transpose_times(c, v):
     return c[:, 0, :] * v[:, 0:1] + c[:, 1, :] * v[:, 1:2] + c[:, 2, :] * v[:, 2:3]
 
 
+# The Trajectory FMU's outputs in order: (name in the truth dict / increments, width); the
+# columns of truth_rows and of trajectory_kernels.truth_block
+ROW_LAYOUT = (("lat_rad", 1), ("lon_rad", 1), ("alt_m", 1), ("r_e", 3), ("v_e", 3), ("q_be", 4),
+              ("psi_rad", 1), ("theta_rad", 1), ("gamma_rad", 1), ("omega_ib_b", 3), ("f_b", 3),
+              ("dtheta", 3), ("dv", 3))
+
+
+def _row_columns():
+    """{name: column slice} of ROW_LAYOUT."""
+    cols, j = {}, 0
+    for name, w in ROW_LAYOUT:
+        cols[name] = slice(j, j + w)
+        j += w
+    return cols
+
+
+ROW_COLUMNS = _row_columns()
+ROW_WIDTH = ROW_COLUMNS["dv"].stop              # 28
+ROW_POINT = ROW_COLUMNS["dtheta"].start         # 22: the columns at the step's end come first
+
+
 def truth(track, t):
-    """Reference state at times ``t`` (array): dict of arrays (names as the Trajectory FMU outputs)."""
+    """Reference state at times ``t`` [s] (array): dict of arrays (names as the Trajectory FMU outputs).
+
+    Compiled per point where numba runs (omega_ib_b, f_b, alt_m bit-identical to
+    :func:`_truth_vectorised`, the pose to rounding; tested), else vectorised.
+    """
+    if not jit.ENABLED:
+        return _truth_vectorised(track, t)
+    t = np.ascontiguousarray(np.atleast_1d(np.asarray(t, dtype=float)))
+    rows = np.empty((t.size, ROW_POINT))
+    TK.truth_points(t, *track.kernel_data, rows)
+    out = {"t": t}
+    for name, w in ROW_LAYOUT[:-2]:
+        c = rows[:, ROW_COLUMNS[name]]
+        out[name] = c[:, 0].copy() if w == 1 else c.copy()   # contiguous, as the vectorised arrays
+    return out
+
+
+def _truth_vectorised(track, t):
+    """:func:`truth` computed with numpy over all times at once (the reference; no-numba path)."""
     p = track.p
     t = np.atleast_1d(np.asarray(t, dtype=float))
     h, q_te, q_bt, r_t, v_t, omega_b, f_b = _kinematics(track, t)
@@ -287,6 +328,25 @@ def truth(track, t):
     e_psi, e_th, e_ga = quat_to_euler_krylov(q_bn)
     return {"t": t, "lat_rad": lat, "lon_rad": lon, "alt_m": h, "r_e": r_e, "v_e": v_e, "q_be": q_be,
             "psi_rad": e_psi, "theta_rad": e_th, "gamma_rad": e_ga, "omega_ib_b": omega_b, "f_b": f_b}
+
+
+def truth_rows(track, t_start, t_end, out=None):
+    """The Trajectory FMU's output rows of the steps [t_start_i, t_end_i] [s]: (n, ROW_WIDTH) in the
+    order of ROW_LAYOUT, the state at t_end_i and the increments over the step (:func:`increments`,
+    bit for bit). ``out``, if given, is that array, filled in place and returned.
+    """
+    ta = np.ascontiguousarray(np.atleast_1d(np.asarray(t_start, dtype=float)))
+    tb = np.ascontiguousarray(np.atleast_1d(np.asarray(t_end, dtype=float)))
+    if out is None:
+        out = np.empty((ta.size, ROW_WIDTH))
+    if jit.ENABLED:
+        TK.truth_block(ta, tb, _GL_X, _GL_W, np.array(track.breakpoints, dtype=float), *track.kernel_data, out)
+        return out
+    tr = _truth_vectorised(track, tb)
+    tr["dtheta"], tr["dv"] = increments(track, ta, tb)
+    for name, _ in ROW_LAYOUT:
+        out[:, ROW_COLUMNS[name]] = tr[name].reshape(ta.size, -1)
+    return out
 
 
 _GL_X, _GL_W = leggauss(8)

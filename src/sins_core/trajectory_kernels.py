@@ -1,9 +1,12 @@
-"""Compiled per-point kinematics of the truth trajectory, for the step increments.
+"""Compiled per-point truth trajectory: kinematics, pose and step increments.
 
 The same formulas, in the same order of operations, as the vectorised ``Track.path``,
 ``Track.rocking``, ``smooth_trapezoid``, ``fade_in`` and ``trajectory._kinematics`` (which stay the
 reference they are tested against, bit for bit), written per time point so that numba compiles
-them (:mod:`sins_core.jit`); :func:`gl_increments` is ``trajectory._gl_integrate``.
+them (:mod:`sins_core.jit`); :func:`gl_increments` is ``trajectory._gl_integrate``,
+:func:`increment` one interval of ``trajectory.increments``, :func:`truth_point` one point of
+``trajectory.truth`` (its pose to rounding: libm's atan2 / hypot / asin instead of numpy's) and
+:func:`truth_block` a block of the Trajectory FMU's output rows.
 
 ``prm`` layout (float64), filled by :func:`pack`: see the ``K_*`` indices below.
 """
@@ -11,7 +14,9 @@ import math
 
 import numpy as np
 
+from . import earth
 from .jit import njit
+from .rotations import dcm_s, euler_krylov_s, qconj_s, qmul_s
 
 (K_R, K_U, K_MU, K_ALT0, K_A0, K_ARAMP, K_APLAT, K_APEAK, K_R0, K_RRAMP, K_PSIA, K_PSIP, K_THA, K_THP,
  K_GAA, K_GAP, K_LOOP, K_L0, K_LRAMP, K_LPLAT, K_LPEAK, K_LEND, K_LEH, K_LESIG, K_LES, K_VC,
@@ -123,8 +128,21 @@ def _qmul(p0, p1, p2, p3, q0, q1, q2, q3):
 
 
 @njit
-def body_rates(t, prm, segs, coefs):
-    """(omega_ib_b, f_b) at time t as two 3-tuples: trajectory._kinematics for one point."""
+def _rock(u, w, wd, amp, per):
+    """One rocking angle amp w sin(om u) [rad] and its rate [rad/s] (``Track.rocking``)."""
+    om = 2.0 * math.pi / per
+    sn, cs = math.sin(om * u), math.cos(om * u)
+    return amp * w * sn, amp * (wd * sn + w * om * cs)
+
+
+@njit
+def kinematics(t, prm, segs, coefs):
+    """trajectory._kinematics for one time t [s]: (h, rho, sd, hd, q_te, q_bt, omega_ib_b, f_b).
+
+    h, hd altitude [m] and its rate [m/s], rho = R + h [m], sd the track angle's rate [rad/s];
+    q_te (T -> ECEF) and q_bt (body -> T) as 4-tuples; omega_ib_b [rad/s] and f_b [m/s^2] in body
+    axes as 3-tuples. The position and velocity in T axes are (0, rho, 0) and (rho sd, hd, 0).
+    """
     # path: sigma and its rates, altitude and its rates
     R = prm[K_R]
     a, _, v, s = smooth_trapezoid_s(t, prm[K_A0], prm[K_ARAMP], prm[K_APLAT], prm[K_APEAK])
@@ -150,16 +168,13 @@ def body_rates(t, prm, segs, coefs):
                 sig = _chebval(t, segs[m, 6], segs[m, 7], coefs, int(segs[m, 8]), int(segs[m, 9]))
                 sd = vc * cc_ / rho
                 sdd = (-vc * sc_ * chid * rho - vc * cc_ * hd) / (rho * rho)
-    # rocking (+ the loop's pitch)
+    # rocking (+ the loop's pitch); scalars, no per-call array
     w, wd = _fade_in(t, prm[K_R0], prm[K_RRAMP])
     u = t - prm[K_R0]
-    ang = np.empty(6)
-    for j in range(3):
-        amp, per = prm[K_PSIA + 2 * j], prm[K_PSIP + 2 * j]
-        om = 2.0 * math.pi / per
-        sn, cs = math.sin(om * u), math.cos(om * u)
-        ang[2 * j], ang[2 * j + 1] = amp * w * sn, amp * (wd * sn + w * om * cs)
-    psi, psid, th, thd, ga, gad = ang[0], ang[1], ang[2] + chi, ang[3] + chid, ang[4], ang[5]
+    psi, psid = _rock(u, w, wd, prm[K_PSIA], prm[K_PSIP])
+    th, thd = _rock(u, w, wd, prm[K_THA], prm[K_THP])
+    ga, gad = _rock(u, w, wd, prm[K_GAA], prm[K_GAP])
+    th, thd = th + chi, thd + chid
     rho = R + h
     # frames
     half = 0.5 * -sig
@@ -194,26 +209,113 @@ def body_rates(t, prm, segs, coefs):
     f2 = at2 + 2.0 * x2 + w2 + z
     f_b = (c[0] * f0 + c[3] * f1 + c[6] * f2, c[1] * f0 + c[4] * f1 + c[7] * f2,
            c[2] * f0 + c[5] * f1 + c[8] * f2)
+    return h, rho, sd, hd, q_te, (q0, q1, q2, q3), om_b, f_b
+
+
+@njit
+def body_rates(t, prm, segs, coefs):
+    """(omega_ib_b [rad/s], f_b [m/s^2]) at time t [s] as two 3-tuples: the rates of
+    :func:`kinematics` (trajectory._kinematics for one point)."""
+    _, _, _, _, _, _, om_b, f_b = kinematics(t, prm, segs, coefs)
     return om_b, f_b
+
+
+@njit
+def _gl(ta, tb, gl_x, gl_w, prm, segs, coefs):
+    """trajectory._gl_integrate for one interval [ta, tb]: (dtheta [rad], dv [m/s]) as 3-tuples,
+    the node terms summed in node order (as numpy sums the node axis)."""
+    half = 0.5 * (tb - ta)
+    mid = 0.5 * (ta + tb)
+    # kinematics, not body_rates: numba does not inline either, and the second call level costs
+    # ~10 % of the increments
+    _, _, _, _, _, _, om, f = kinematics(mid + half * gl_x[0], prm, segs, coefs)
+    wk = half * gl_w[0]
+    a0, a1, a2, b0, b1, b2 = om[0] * wk, om[1] * wk, om[2] * wk, f[0] * wk, f[1] * wk, f[2] * wk
+    for k in range(1, gl_x.size):
+        _, _, _, _, _, _, om, f = kinematics(mid + half * gl_x[k], prm, segs, coefs)
+        wk = half * gl_w[k]
+        a0, a1, a2 = a0 + om[0] * wk, a1 + om[1] * wk, a2 + om[2] * wk
+        b0, b1, b2 = b0 + f[0] * wk, b1 + f[1] * wk, b2 + f[2] * wk
+    return (a0, a1, a2), (b0, b1, b2)
 
 
 @njit
 def gl_increments(ta, tb, gl_x, gl_w, prm, segs, coefs, dth, dv):
     """trajectory._gl_integrate: Gauss-Legendre integrals of omega_ib_b and f_b over [ta_i, tb_i]
-    into dth, dv (n x 3), the node terms summed in node order."""
+    into dth, dv (n x 3)."""
     for i in range(ta.size):
-        half = 0.5 * (tb[i] - ta[i])
-        mid = 0.5 * (ta[i] + tb[i])
+        d, e = _gl(ta[i], tb[i], gl_x, gl_w, prm, segs, coefs)
         for j in range(3):
-            dth[i, j] = 0.0
-            dv[i, j] = 0.0
-        for k in range(gl_x.size):
-            om, f = body_rates(mid + half * gl_x[k], prm, segs, coefs)
-            wk = half * gl_w[k]
-            for j in range(3):
-                if k == 0:
-                    dth[i, j] = om[j] * wk
-                    dv[i, j] = f[j] * wk
-                else:
-                    dth[i, j] += om[j] * wk
-                    dv[i, j] += f[j] * wk
+            dth[i, j] = d[j]
+            dv[i, j] = e[j]
+
+
+@njit
+def increment(ta, tb, gl_x, gl_w, bps, prm, segs, coefs):
+    """trajectory.increments for one interval [ta, tb] [s]: (dtheta [rad], dv [m/s]) 3-tuples.
+
+    Split at the breakpoints ``bps`` (sorted) strictly inside, the pieces summed first to last
+    starting from the first piece, as ``increments`` sums its pieces (``sum(axis=0)``).
+    """
+    a = ta
+    n = 0
+    d0 = d1 = d2 = e0 = e1 = e2 = 0.0
+    for b in bps:
+        if ta < b and b < tb:
+            d, e = _gl(a, b, gl_x, gl_w, prm, segs, coefs)
+            if n == 0:
+                d0, d1, d2, e0, e1, e2 = d[0], d[1], d[2], e[0], e[1], e[2]
+            else:
+                d0, d1, d2, e0, e1, e2 = d0 + d[0], d1 + d[1], d2 + d[2], e0 + e[0], e1 + e[1], e2 + e[2]
+            a = b
+            n += 1
+    d, e = _gl(a, tb, gl_x, gl_w, prm, segs, coefs)
+    if n == 0:
+        return d, e
+    return (d0 + d[0], d1 + d[1], d2 + d[2]), (e0 + e[0], e1 + e[1], e2 + e[2])
+
+
+@njit
+def truth_point(t, prm, segs, coefs, row):
+    """trajectory.truth for one time t [s] into row[0:22] (the layout of :func:`truth_block`).
+
+    The rates and h are ``kinematics``' own bits; the pose follows ``truth`` operation by
+    operation except that numpy's vectorised atan2 / hypot / asin and einsum may round differently.
+    """
+    h, rho, sd, hd, q_te, q_bt, om, f = kinematics(t, prm, segs, coefs)
+    c = dcm_s(q_te)
+    # r_e = C_t^e (0, rho, 0), v_e = C_t^e (rho sd, hd, 0): the exact-zero terms left out
+    r0, r1, r2 = c[1] * rho, c[4] * rho, c[7] * rho
+    vf = rho * sd
+    v0, v1, v2 = c[0] * vf + c[1] * hd, c[3] * vf + c[4] * hd, c[6] * vf + c[7] * hd
+    lat, lon = math.atan2(r2, math.hypot(r0, r1)), math.atan2(r1, r0)   # earth.geo_from_ecef
+    q_be = qmul_s(q_te, q_bt)
+    psi, th, ga = euler_krylov_s(qmul_s(qconj_s(earth.q_n_e_s(lat, lon)), q_be))
+    row[0], row[1], row[2] = lat, lon, h
+    row[3], row[4], row[5] = r0, r1, r2
+    row[6], row[7], row[8] = v0, v1, v2
+    row[9], row[10], row[11], row[12] = q_be
+    row[13], row[14], row[15] = psi, th, ga
+    row[16], row[17], row[18] = om
+    row[19], row[20], row[21] = f
+
+
+@njit
+def truth_points(t, prm, segs, coefs, out):
+    """:func:`truth_point` for each t[i] into out[i, 0:22]."""
+    for i in range(t.size):
+        truth_point(t[i], prm, segs, coefs, out[i])
+
+
+@njit
+def truth_block(ta, tb, gl_x, gl_w, bps, prm, segs, coefs, out):
+    """The Trajectory FMU's outputs for the steps [ta_i, tb_i] into out (n x 28), per row:
+    lat, lon [rad], alt [m], r_e [m] (3), v_e [m/s] (3), q_be (4), psi, theta, gamma [rad],
+    omega_ib_b [rad/s] (3), f_b [m/s^2] (3), all at tb_i, then dtheta [rad] (3) and dv [m/s] (3)
+    over [ta_i, tb_i] (:func:`increment`, split at the breakpoints ``bps``)."""
+    for i in range(ta.size):
+        row = out[i]
+        truth_point(tb[i], prm, segs, coefs, row)
+        d, e = increment(ta[i], tb[i], gl_x, gl_w, bps, prm, segs, coefs)
+        row[22], row[23], row[24] = d
+        row[25], row[26], row[27] = e

@@ -1,8 +1,9 @@
 """Trajectory FMU: the exact reference motion of the paper's scenarios (sins_core.trajectory).
 
 Outputs after each step describe the instant t + h and, for the increments, the step [t, t + h].
-The truth is an explicit function of time, so it is computed in blocks of steps (vectorised) and
-served from the block; steps are identified as t_k = k h, the master's own time grid.
+The truth is an explicit function of time, so it is computed in blocks of steps (one compiled call,
+trajectory.truth_rows) and served from the block; steps are identified as t_k = k h, the master's
+own time grid.
 
 The model class; the FMU's pythonfmu entry point is the thin ``trajectory_slave.py``, which imports it
 after the bundle check (see fmu_adapter.base.reexecuted_by_pythonfmu).
@@ -60,6 +61,7 @@ class Trajectory(SpecSlave):
     DESCRIPTION = ("Exact reference motion of the paper's scenarios: stationary alignment, rocking, "
                    "acceleration to cruise, pole crossing along a meridian, optional 360 deg pitch loop")
     DEFAULT_EXPERIMENT = dict(start=0.0, stop=14000.0, step=0.01)
+    CHECKED_OUTPUTS = True  # rows are checked finite when computed (_finite)
     STATE_ATTRS = ("track", "_out", "_block_k0", "_block_h", "_block")  # FMU state (fmu_adapter.base)
     VARIABLES = tuple(
         [Var(n, "Real", "parameter", start=getattr(_D, n), unit=u, display_unit=du,
@@ -72,25 +74,18 @@ class Trajectory(SpecSlave):
         values = {n: self.value(n) for n, *_ in _PARAMS}
         self.track = trajectory.Track(trajectory.TrajectoryParams(**values))  # ValueError names the parameter
         self._out = self.span("lat_rad", "dv_z_mps")
-        self._block_k0, self._block_h, self._block = -1, 0.0, None
-        self._write(trajectory.truth(self.track, [self.start_time]), 0, np.zeros(3), np.zeros(3))
-
-    def _write(self, tr, j, dth, dv):
-        row = np.concatenate(([tr["lat_rad"][j], tr["lon_rad"][j], tr["alt_m"][j]], tr["r_e"][j], tr["v_e"][j],
-                              tr["q_be"][j], [tr["psi_rad"][j], tr["theta_rad"][j], tr["gamma_rad"][j]],
-                              tr["omega_ib_b"][j], tr["f_b"][j], dth, dv))
+        self._block_k0, self._block_h = -1, 0.0
+        self._block = np.empty((self.BLOCK, trajectory.ROW_WIDTH))   # refilled in place
+        row = trajectory.truth_rows(self.track, [self.start_time], [self.start_time])[0]
+        row[trajectory.ROW_POINT:] = 0.0          # no step yet: zero increments (not -0.0)
         self.r[self._out] = row
 
     def _fill_block(self, k0, h):
+        """Rows of the steps [k h, (k + 1) h], k = k0 ... k0 + BLOCK - 1, into the block; checked
+        finite here, once per block, so that serving a row needs no check (CHECKED_OUTPUTS)."""
+        self._block_h = 0.0                      # no step has h = 0: invalid until filled and checked
         ks = np.arange(k0, k0 + self.BLOCK)
-        ta, tb = ks * h, (ks + 1) * h
-        tr = trajectory.truth(self.track, tb)
-        dth, dv = trajectory.increments(self.track, ta, tb)
-        names = ("lat_rad", "lon_rad", "alt_m")
-        cols = [np.stack([tr[n] for n in names], axis=1), tr["r_e"], tr["v_e"], tr["q_be"],
-                np.stack([tr["psi_rad"], tr["theta_rad"], tr["gamma_rad"]], axis=1),
-                tr["omega_ib_b"], tr["f_b"], dth, dv]
-        self._block = np.concatenate(cols, axis=1)
+        _finite(trajectory.truth_rows(self.track, ks * h, (ks + 1) * h, out=self._block), k0 * h)
         self._block_k0, self._block_h = k0, h
 
     def on_step(self, t, h):
@@ -101,6 +96,14 @@ class Trajectory(SpecSlave):
                 self._fill_block(k, h)
             self.r[self._out] = self._block[k - self._block_k0]
         else:
-            tr = trajectory.truth(self.track, [t + h])
-            dth, dv = trajectory.increments(self.track, [t], [t + h])
-            self._write(tr, 0, dth[0], dv[0])
+            self.r[self._out] = _finite(trajectory.truth_rows(self.track, [t], [t + h]), t)[0]
+        return True
+
+
+def _finite(rows, t):
+    """``rows`` if all are finite, else FloatingPointError naming the first bad output."""
+    if not np.isfinite(rows).all():
+        i, j = np.argwhere(~np.isfinite(rows))[0]
+        raise FloatingPointError(f"non-finite truth {_OUTS[j][0]} = {rows[i, j]!r} in the step {i} after "
+                                 f"t = {t!r} s")
+    return rows
