@@ -9,9 +9,13 @@ Prints, and writes to ``results/bench/bench.json``:
      in a fresh process), with the resident memory sampled during the run (growth = last sample
      minus the sample at 10 % of the run);
   2. the FMI-call floor: three FMUs with the same ports whose ``do_step`` does nothing (the real
-     slave scripts with ``do_step`` replaced), stepped by the same loop, against the real ones;
+     slave scripts with ``do_step`` replaced), stepped by the same loop, against the real ones:
+     per step in the master's profile (the first 200 s) and over the whole run (the floor FMUs
+     through the same ``master.run``, same length, same recording);
   3. fmpy's own ``simulate_ssp`` and our master on the same SSP over shortened runs (100 s and
-     300 s: simulate_ssp's cost per step grows with the length of the run);
+     300 s: simulate_ssp's cost per step grows with the length of the run), and the ratio of the
+     two masters' cost per added step (the difference of the two lengths), which takes out the
+     start-up both share (numba's LLVM initialisation, unpacking and loading three FMUs);
   4. the same navigation computation called directly, without FMI (sins_core.simulate).
 Each measurement runs in its own process, so none inherits another's compiled code or memory.
 """
@@ -43,8 +47,8 @@ def _peak_mb() -> float:
 
 
 # ------------------------------------------------------------------ child-process measurements
-def child_full(stop: float, out: str) -> dict:
-    """One ``master.run`` of the pole crossing with RSS sampled every 0.5 s."""
+def child_full(stop: float, out: str, ssp: str = str(POLE)) -> dict:
+    """One ``master.run`` of the pole crossing (of ``ssp``) with RSS sampled every 0.5 s."""
     import sins_core.ins  # noqa: F401  (what `sins-fmu run` imports before loading the FMUs)
     from sins_fmu import master
 
@@ -57,7 +61,7 @@ def child_full(stop: float, out: str) -> dict:
     th = threading.Thread(target=sampler, daemon=True)
     th.start()
     t = time.perf_counter()
-    s = master.run(POLE, stop_time=stop, out_dir=out, output_interval_s=1.0, progress=False, plots=False)
+    s = master.run(ssp, stop_time=stop, out_dir=out, output_interval_s=1.0, progress=False, plots=False)
     wall = time.perf_counter() - t
     done.set()
     th.join()
@@ -108,6 +112,40 @@ def child_direct(stop: float) -> dict:
     return {"wall_s": wall, "us_per_step": wall / round(stop / scenarios.STEP_S) * 1e6}
 
 
+def child_calls(ssp: str, n: int = 20000) -> dict:
+    """Cost of single FMI calls through fmpy's low-level functions as the master makes them
+    (the floor FMUs' Trajectory: fmi2DoStep, the fmi2GetReal of its connections, and the
+    fmi2SetReal of the Imu's inputs), best of 5 rounds of n calls [us]."""
+    import sins_core.ins  # noqa: F401
+    from sins_fmu import fmulog, master
+
+    setup = master.prepare(ssp, output_interval_s=1.0)
+    instances = {}
+    try:
+        with fmulog.collecting():
+            plan = master._initialize(setup, instances)
+            _, do_step, c, transfers = plan[0]
+            get, c1, vrs, m, buf, sets = transfers[0]
+            set_, c2, vrs2, m2, view = sets[0]
+            calls = {"fmi2DoStep": lambda k: do_step(c, k * 0.01, 0.01, 1),
+                     f"fmi2GetReal ({m} values)": lambda k: get(c1, vrs, m, buf),
+                     f"fmi2SetReal ({m2} values)": lambda k: set_(c2, vrs2, m2, view)}
+            out = {}
+            for name, f in calls.items():
+                best = float("inf")
+                for _ in range(5):
+                    t = time.perf_counter()
+                    for k in range(n):
+                        f(k)
+                    best = min(best, (time.perf_counter() - t) / n * 1e6)
+                out[name] = best
+            return out
+    finally:
+        for inst in instances.values():
+            inst.free()
+        setup.cleanup()
+
+
 def _in_child(func: str, *args) -> dict:
     code = (f"import json, sys; sys.path[:0] = [{str(SRC)!r}, {str(Path(__file__).parent)!r}]; "
             f"import bench_master as b; print('@@' + json.dumps(b.{func}(*{args!r})))")
@@ -156,6 +194,7 @@ def main(argv=None) -> int:
         print("profiling the real and the floor FMUs ...", flush=True)
         res["profile_real"] = _in_child("child_profile", str(POLE), args.profile_steps)
         res["profile_floor"] = _in_child("child_profile", str(floor_ssp), args.profile_steps)
+        res["calls_floor"] = _in_child("child_calls", str(floor_ssp))
         res["short"] = []
         for stop in args.short_stop:
             print(f"simulate_ssp and our master over {stop:g} s ...", flush=True)
@@ -165,14 +204,22 @@ def main(argv=None) -> int:
         res["direct"] = _in_child("child_direct", min(args.full_stop, 2000.0))
         print(f"the full pole crossing ({args.full_stop:g} s) ...", flush=True)
         res["full"] = _in_child("child_full", args.full_stop, str(tmp / "full"))
+        print("the floor FMUs over the same full run ...", flush=True)
+        res["full_floor"] = _in_child("child_full", args.full_stop, str(tmp / "full_floor"), str(floor_ssp))
     real, floor = res["profile_real"]["total_us"], res["profile_floor"]["total_us"]
     for c in res["short"]:
         c["ratio"] = c["simulate_ssp"]["wall_s"] / c["ours"]["wall_s"]
     res["ratios"] = {
         "per_step_over_floor": real / floor,
+        "full_run_over_floor": res["full"]["us_per_step"] / res["full_floor"]["us_per_step"],
         "simulate_ssp_over_ours": {f"{c['stop_s']:g} s": c["ratio"] for c in res["short"]},
         "fmu_over_direct": real / res["direct"]["us_per_step"],
     }
+    if len(res["short"]) >= 2:      # cost per added step: the shared start-up cancels
+        a, b = res["short"][0], res["short"][-1]
+        d_sim = b["simulate_ssp"]["wall_s"] - a["simulate_ssp"]["wall_s"]
+        d_ours = b["ours"]["wall_s"] - a["ours"]["wall_s"]
+        res["ratios"]["simulate_ssp_over_ours_per_added_step"] = d_sim / d_ours
     (args.out / "bench.json").write_text(json.dumps(res, indent=1))
     f, r = res["full"], res["ratios"]
     print("\n| measurement | value | target |\n|---|---|---|")
@@ -181,13 +228,24 @@ def main(argv=None) -> int:
     print(f"| per step, real FMUs (profile) | {real:.1f} us | |")
     print(f"| per step, FMI-call floor (do_step does nothing) | {floor:.1f} us | |")
     print(f"| real / floor | {r['per_step_over_floor']:.2f} | <= 2 |")
+    for name, us in res["calls_floor"].items():
+        if name != "exit_code":
+            print(f"| one {name} call, floor Trajectory | {us:.2f} us | |")
+    ff = res["full_floor"]
+    print(f"| full run, floor FMUs | {ff['wall_s']:.1f} s wall ({ff['us_per_step']:.1f} us/step) | |")
+    print(f"| full run, real / floor | {r['full_run_over_floor']:.2f} | <= 2 |")
     for c in res["short"]:
         print(f"| fmpy simulate_ssp, {c['stop_s']:g} s ({c['ours']['steps']} steps) | {c['simulate_ssp']['wall_s']:.2f} s | |")
         print(f"| our master, same run | {c['ours']['wall_s']:.2f} s | |")
         print(f"| simulate_ssp / ours, {c['stop_s']:g} s | {c['ratio']:.1f} | >= 5 |")
+    if "simulate_ssp_over_ours_per_added_step" in r:
+        a, b = res["short"][0]["stop_s"], res["short"][-1]["stop_s"]
+        print(f"| simulate_ssp / ours, per step added from {a:g} to {b:g} s | "
+              f"{r['simulate_ssp_over_ours_per_added_step']:.1f} | >= 5 |")
     print(f"| direct computation, no FMI | {res['direct']['us_per_step']:.1f} us/step | |")
     print(f"| FMUs / direct | {r['fmu_over_direct']:.2f} | |")
-    bad = [k for k in ("full", "profile_real", "profile_floor", "direct") if res[k].get("exit_code")]
+    bad = [k for k in ("full", "full_floor", "profile_real", "profile_floor", "calls_floor", "direct")
+           if res[k].get("exit_code")]
     bad += [f"short {c['stop_s']:g} s" for c in res["short"]
             if c["simulate_ssp"].get("exit_code") or c["ours"].get("exit_code")]
     if bad:
