@@ -621,7 +621,7 @@ class SpecSlave(Fmi2Slave):
                 problem = var.causality == "parameter" and _param_problem(var, value)
                 if problem:
                     self._fail(f"invalid parameter value: {problem}")
-        idx = np.array(out, dtype=np.intp) if typ == "Real" else out
+        idx = _selector(out) if typ == "Real" else out  # a slice when contiguous: cheaper copies
         cache = self._SET[typ][self._initialized] if setting else self._GET[typ]
         if not tunable and len(cache) < 1024:
             cache[tuple(vrs)] = idx
