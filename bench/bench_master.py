@@ -12,10 +12,11 @@ Prints, and writes to ``results/bench/bench.json``:
      slave scripts with ``do_step`` replaced), stepped by the same loop, against the real ones:
      per step in the master's profile (the first 200 s) and over the whole run (the floor FMUs
      through the same ``master.run``, same length, same recording);
-  3. fmpy's own ``simulate_ssp`` and our master on the same SSP over shortened runs (100 s and
-     300 s: simulate_ssp's cost per step grows with the length of the run), and the ratio of the
-     two masters' cost per added step (the difference of the two lengths), which takes out the
-     start-up both share (numba's LLVM initialisation, unpacking and loading three FMUs);
+  3. fmpy's own ``simulate_ssp`` and our master on the same SSP over shortened runs (100, 300 and
+     1000 s: simulate_ssp's cost per step grows with the length of the run, and both share a
+     start-up of about a second -- numba's initialisation, unpacking and loading three FMUs --
+     that dominates the short runs), and the ratio of the two masters' cost per added step
+     (the difference between the shortest and the longest run), which takes that start-up out;
   4. the same navigation computation called directly, without FMI (sins_core.simulate).
 Each measurement runs in its own process, so none inherits another's compiled code or memory.
 """
@@ -180,7 +181,7 @@ def build_floor_ssp(tmp: Path) -> Path:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--full-stop", type=float, default=14000.0, help="stop time of the full run [s]")
-    ap.add_argument("--short-stop", type=float, nargs="+", default=[100.0, 300.0],
+    ap.add_argument("--short-stop", type=float, nargs="+", default=[100.0, 300.0, 1000.0],
                     help="stop time(s) of the simulate_ssp comparison [s] (its cost per step grows with the run)")
     ap.add_argument("--profile-steps", type=int, default=20000)
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "bench")
