@@ -9,9 +9,10 @@ the model descriptions (SSD bindings < ``--ssv`` files < ``--set`` overrides; an
   enterInitializationMode, applies the parameters, exitInitializationMode;
 * steps Gauss-Seidel in dependency order (Trajectory -> Imu -> Ins) at ``t_k = t0 + k*h``
   (never accumulated), copying each component's outputs to the connected inputs right after
-  its doStep, through preallocated ctypes arrays and fmpy's low-level ``fmi2GetReal`` /
-  ``fmi2SetReal`` / ``fmi2DoStep`` calls (the output buffer of a component is laid out so that
-  each destination's inputs are a contiguous slice: one GetReal + one SetReal per pair);
+  its doStep, through preallocated ctypes arrays and bare ctypes calls of ``fmi2GetReal`` /
+  ``fmi2SetReal`` / ``fmi2DoStep`` from the FMU's library loaded by fmpy (the output buffer of a
+  component is laid out so that each destination's inputs are a contiguous slice: one GetReal +
+  one SetReal per pair);
 * reads the Ins event outputs with one ``fmi2GetInteger`` per step and reports changes;
 * records the Trajectory and Ins outputs every ``output_interval_s`` (and at t0 and the stop
   time), with the navigation errors as ``err_*`` columns, streaming to ``result.csv``;
@@ -59,6 +60,27 @@ MAX_ABS_BASIS = ("maximum |error| over the recorded rows (every output_interval_
 
 _CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
 _VR = ctypes.c_uint
+
+
+def _get_set_proto(ctype):
+    return ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(_VR), ctypes.c_size_t,
+                            ctypes.POINTER(ctype))
+
+
+#: FMI 2.0 prototypes (fmi2FunctionTypes.h) of the calls made every communication step
+_PROTOTYPES = {"fmi2DoStep": ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                                              ctypes.c_int)}
+for _t, _c in _CTYPES.items():
+    _PROTOTYPES[f"fmi2Get{_t}"] = _PROTOTYPES[f"fmi2Set{_t}"] = _get_set_proto(_c)
+
+
+def _raw(fmu, function: str):
+    """The FMU library's ``function`` as a bare ctypes function with its FMI 2.0 prototype.
+
+    The stepping loop calls these directly and checks the returned status itself (> fmi2Warning
+    fails, as fmpy's wrapper does): fmpy's Python wrapper around each call costs ~0.4 us, and a
+    step makes eight. Everything else (set-up, parameters, recording, free) goes through fmpy."""
+    return _PROTOTYPES[function]((function, fmu.dll))
 
 
 # --------------------------------------------------------------------------------------------
@@ -316,9 +338,10 @@ def _vr_array(vrs):
 def build_transfers(setup: Setup, instances: dict) -> list:
     """Per component, in stepping order: ``(name, doStep, component, [transfer, ...])``.
 
-    A transfer is ``(get, component, vrs, n, buffer, [(set, component, vrs, m, view), ...])``:
-    one Get of the source outputs into ``buffer``, then one Set per destination component
-    from a contiguous slice ``view`` of it (same ctypes memory, no copy).
+    A transfer is ``(get, component, vrs, n, buffer, [(set, component, vrs, m, view, dest,
+    set_name), ...], get_name)``: one Get of the source outputs into ``buffer``, then one Set per
+    destination component ``dest`` from a contiguous slice ``view`` of it (same ctypes memory,
+    no copy). The functions are bare ctypes calls (:func:`_raw`) returning the FMI status.
     """
     conns = setup.structure.connections
     plan = []
@@ -345,14 +368,12 @@ def build_transfers(setup: Setup, instances: dict) -> list:
                 m = len(pairs)
                 view = (ctype * m).from_buffer(buf, offset * ctypes.sizeof(ctype))
                 dfmu = instances[dest].fmu
-                setter = {"Real": dfmu.fmi2SetReal, "Integer": dfmu.fmi2SetInteger,
-                          "Boolean": dfmu.fmi2SetBoolean}[type_]
-                sets.append((setter, dfmu.component, _vr_array([d for _, d in pairs]), m, view))
+                sets.append((_raw(dfmu, f"fmi2Set{type_}"), dfmu.component, _vr_array([d for _, d in pairs]), m,
+                             view, dest, f"fmi2Set{type_}"))
                 offset += m
-            getter = {"Real": fmu.fmi2GetReal, "Integer": fmu.fmi2GetInteger,
-                      "Boolean": fmu.fmi2GetBoolean}[type_]
-            transfers.append((getter, fmu.component, _vr_array(src_vrs), len(src_vrs), buf, sets))
-        plan.append((name, fmu.fmi2DoStep, fmu.component, transfers))
+            transfers.append((_raw(fmu, f"fmi2Get{type_}"), fmu.component, _vr_array(src_vrs), len(src_vrs), buf,
+                              sets, f"fmi2Get{type_}"))
+        plan.append((name, _raw(fmu, "fmi2DoStep"), fmu.component, transfers))
     return plan
 
 
@@ -458,7 +479,19 @@ def _events_reader(setup: Setup, instances: dict):
     fmu = instances[INS].fmu
     vrs = _vr_array([vars_[n].valueReference for n in names])
     buf = (ctypes.c_int * len(names))()
-    return names, fmu.fmi2GetInteger, fmu.component, vrs, len(names), buf
+    return names, _checked(_raw(fmu, "fmi2GetInteger"), "fmi2GetInteger"), fmu.component, vrs, len(names), buf
+
+
+def _checked(raw, function: str):
+    """A bare call that raises fmpy's FMICallException on a status above fmi2Warning."""
+    from fmpy.fmi1 import FMICallException
+
+    def call(*args):
+        status = raw(*args)
+        if status > 1:
+            raise FMICallException(function, status)
+        return status
+    return call
 
 
 def _block_ends(n_steps: int, every: int, chunk: int = 1000) -> list[int]:
@@ -527,11 +560,17 @@ def _initialize(setup: Setup, instances: dict) -> list:
 
 def _propagate(plan) -> None:
     """Copy every connection once (the inputs' values at t0 after initialization)."""
+    from fmpy.fmi1 import FMICallException
+
     for _, _, _, transfers in plan:
-        for get, c, vrs, n, buf, sets in transfers:
-            get(c, vrs, n, buf)
-            for set_, c2, vrs2, m, view in sets:
-                set_(c2, vrs2, m, view)
+        for get, c, vrs, n, buf, sets, get_name in transfers:
+            status = get(c, vrs, n, buf)
+            if status > 1:
+                raise FMICallException(get_name, status)
+            for set_, c2, vrs2, m, view, _, set_name in sets:
+                status = set_(c2, vrs2, m, view)
+                if status > 1:
+                    raise FMICallException(set_name, status)
 
 
 def _step_loop(plan, t0: float, h: float, k0: int, k1: int, ev, detector, log=None) -> None:
@@ -559,11 +598,18 @@ def _step_loop(plan, t0: float, h: float, k0: int, k1: int, ev, detector, log=No
         for k in range(k0, k1):
             t = t0 + k * h
             for name, do_step, c, transfers in plan:
-                do_step(c, t, h, 1)
-                for get, c1, vrs, n, buf, sets in transfers:
-                    get(c1, vrs, n, buf)
-                    for set_, c2, vrs2, m, view in sets:
-                        set_(c2, vrs2, m, view)
+                status = do_step(c, t, h, 1)
+                if status > 1:
+                    raise FMICallException("fmi2DoStep", status)
+                for get, c1, vrs, n, buf, sets, get_name in transfers:
+                    status = get(c1, vrs, n, buf)
+                    if status > 1:
+                        raise FMICallException(get_name, status)
+                    for set_, c2, vrs2, m, view, dest, set_name in sets:
+                        status = set_(c2, vrs2, m, view)
+                        if status > 1:
+                            name = dest
+                            raise FMICallException(set_name, status)
             if detector is None or (log_driven and count[0] == seen):
                 continue
             name = INS
@@ -818,9 +864,9 @@ def profile(ssp_path, n_steps: int = 2000, sets: Iterable[str] = ()) -> dict:
                     a = pc()
                     do_step(c, t, h, 1)
                     b = pc()
-                    for get, c1, vrs, n, buf, sets_ in transfers:
+                    for get, c1, vrs, n, buf, sets_, _ in transfers:
                         get(c1, vrs, n, buf)
-                        for set_, c2, vrs2, m, view in sets_:
+                        for set_, c2, vrs2, m, view, *_ in sets_:
                             set_(c2, vrs2, m, view)
                     d = pc()
                     per[name] += b - a
