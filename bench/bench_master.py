@@ -114,9 +114,9 @@ def child_direct(stop: float) -> dict:
 
 
 def child_calls(ssp: str, n: int = 20000) -> dict:
-    """Cost of single FMI calls through fmpy's low-level functions as the master makes them
-    (the floor FMUs' Trajectory: fmi2DoStep, the fmi2GetReal of its connections, and the
-    fmi2SetReal of the Imu's inputs), best of 5 rounds of n calls [us]."""
+    """Cost of single FMI calls as the master's stepping loop makes them (bare ctypes calls; the
+    floor FMUs' Trajectory: fmi2DoStep, the fmi2GetReal of its connections, and the fmi2SetReal
+    of the Imu's inputs), best of 5 rounds of n calls [us]."""
     import sins_core.ins  # noqa: F401
     from sins_fmu import fmulog, master
 
@@ -126,8 +126,8 @@ def child_calls(ssp: str, n: int = 20000) -> dict:
         with fmulog.collecting():
             plan = master._initialize(setup, instances)
             _, do_step, c, transfers = plan[0]
-            get, c1, vrs, m, buf, sets = transfers[0]
-            set_, c2, vrs2, m2, view = sets[0]
+            get, c1, vrs, m, buf, sets, _ = transfers[0]
+            set_, c2, vrs2, m2, view, *_ = sets[0]
             calls = {"fmi2DoStep": lambda k: do_step(c, k * 0.01, 0.01, 1),
                      f"fmi2GetReal ({m} values)": lambda k: get(c1, vrs, m, buf),
                      f"fmi2SetReal ({m2} values)": lambda k: set_(c2, vrs2, m2, view)}
