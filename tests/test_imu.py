@@ -157,3 +157,20 @@ def test_copies_keep_the_workspace_views_bound():
         for k in range(300):
             c.step_into(x, 0.01, out)
             np.testing.assert_array_equal(out, ref[k])
+
+
+def test_ideal_pass_through_checks_inputs_exactly():
+    """The ideal model's cheap finiteness hint (a sum) never rejects finite inputs whose sum
+    overflows, and never lets a NaN or inf through."""
+    m = imu.ImuModel(imu.ImuErrors(), seed=1)
+    m.start(np.zeros(3), np.zeros(3))
+    out = np.zeros(12)
+    big = np.full(12, 1e308)
+    m.step_into(big, H, out)
+    np.testing.assert_array_equal(out, big)
+    for bad in (float("nan"), float("inf"), -float("inf")):
+        x = np.zeros(12)
+        x[7] = bad
+        with pytest.raises(ValueError, match="are not finite"):
+            m.step_into(x, H, out)
+        np.testing.assert_array_equal(out, big)            # nothing written

@@ -267,8 +267,11 @@ class ImuModel:
         measured ones (12) in the same layout. Writes only finite values: a non-finite input
         (ValueError) or measurement (FloatingPointError) raises with ``out`` untouched."""
         if self.ideal:
-            if not np.all(np.isfinite(x)):
-                raise ValueError(f"input: true samples / increments {x.tolist()!r} are not finite")
+            xs = x.tolist()
+            # the sum is a cheap hint (numpy's all/isfinite cost ~3 us on 12 values); overflow
+            # of a finite input falls through to the exact test
+            if not math.isfinite(sum(xs)) and not all(map(math.isfinite, xs)):
+                raise ValueError(f"input: true samples / increments {xs!r} are not finite")
             out[:] = x
             return
         g, a = self.gyro, self.accel
