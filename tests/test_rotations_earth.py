@@ -97,3 +97,27 @@ def test_inertial_frame_turns_with_earth_rate():
 def test_gravitation_inverse_square():
     assert earth.gravitation_mps2(earth.EARTH_RADIUS_M) == pytest.approx(earth.G0_MPS2)
     assert earth.gravitation_mps2(2 * earth.EARTH_RADIUS_M) == pytest.approx(earth.G0_MPS2 / 4)
+
+
+def test_navigation_errors_of_a_row_do_not_depend_on_the_other_rows():
+    """The master computes the err_* columns of 64 recorded rows in one call, the direct path of
+    all rows at once: each row's errors must be the same bits as when computed alone (a BLAS
+    matmul rounded rows differently by their place in the array)."""
+    from sins_core import errors as E
+
+    rng = np.random.default_rng(1)
+    n = 257
+    r_t = rng.normal(size=(n, 3)) * 6.4e6
+    r_i = r_t + rng.normal(size=(n, 3)) * 100.0
+    q_t = rng.normal(size=(n, 4))
+    q_t /= np.linalg.norm(q_t, axis=1, keepdims=True)
+    q_i = q_t + 1e-5 * rng.normal(size=(n, 4))
+    q_i /= np.linalg.norm(q_i, axis=1, keepdims=True)
+    a_t, a_i = rng.normal(size=n), rng.normal(size=n)
+    g = E.grid_normal_e(1.1, 0.5, 0.3)
+    full = E.errors_from_arrays(r_t, q_t, a_t, r_i, q_i, a_i, g)
+    for j in range(n):
+        one = E.errors_from_arrays(r_t[j:j + 1], q_t[j:j + 1], a_t[j:j + 1], r_i[j:j + 1], q_i[j:j + 1],
+                                   a_i[j:j + 1], g)
+        for k, v in full.items():
+            assert one[k][0] == v[j], (k, j)

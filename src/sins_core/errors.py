@@ -73,7 +73,9 @@ def errors_from_arrays(r_t, q_t, alt_t, r_i, q_i, alt_i, grid_normal):
     right_h /= np.linalg.norm(right_h, axis=-1, keepdims=True)
     fwd_h = np.cross(up, right_h)
     n = np.asarray(grid_normal, dtype=float)
-    east = n - (up @ n)[..., None] * up
+    # an elementwise product and a 3-term sum, not a matmul: BLAS may round a row differently
+    # depending on its place in the array, and each row's errors must not depend on the others
+    east = n - np.sum(up * n, axis=-1, keepdims=True) * up
     east /= np.linalg.norm(east, axis=-1, keepdims=True)
     north = np.cross(up, east)
     dr = r_i - r_t
