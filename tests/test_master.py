@@ -155,8 +155,9 @@ def test_errors_match_sins_core_on_recorded_rows(pole, tmp_path):
     from sins_core.scenarios import SCENARIOS
 
     out = tmp_path / "err"
-    master.run(pole, stop_time=2.0, out_dir=out, output_interval_s=0.5, progress=False,
-               plots=False, sets=["Ins.psi0_rad=0.001"])  # a small initial heading error
+    # a small initial heading error; 201 rows: the errors are computed 64 rows at a time
+    master.run(pole, stop_time=2.0, out_dir=out, output_interval_s=0.01, progress=False,
+               plots=False, sets=["Ins.psi0_rad=0.001"])
     r = load_result(out / "result.csv")
     p = SCENARIOS["pole_crossing"]
     n = errors.grid_normal_e(p["Trajectory.lat0_rad"], p["Trajectory.lon0_rad"],
@@ -165,8 +166,9 @@ def test_errors_match_sins_core_on_recorded_rows(pole, tmp_path):
     truth = {k: r[f"Trajectory.{k}"] for k in names}
     ins = {k: r[f"Ins.{k}"] for k in names if f"Ins.{k}" in r.dtype.names}
     e = errors.navigation_errors(truth, ins, n)
-    for k in E_KEYS:
-        np.testing.assert_allclose(r[f"err_{k}"], e[k], rtol=1e-12, atol=1e-12)
+    assert len(r) == 201
+    for k in E_KEYS:  # bit for bit: each row's errors are independent of the batch it is in
+        np.testing.assert_array_equal(r[f"err_{k}"], e[k])
     assert abs(abs(r["err_heading_deg"][0]) - math.degrees(0.001)) < 1e-6
 
 
@@ -224,6 +226,24 @@ def test_fmu_error_raises_simulation_error_with_log(stub_ssp, tmp_path, fake_err
     assert s["status"] == "failed" and s["t_s"] == 0.3 and "deliberate failure" in s["message"]
     assert SUMMARY_KEYS <= set(s) and s["steps"] == 30
     assert not (out / "errors.png").exists()
+
+
+def test_failed_run_writes_every_row_with_its_errors(stub_ssp, tmp_path, fake_errors):
+    """The error columns are computed 64 rows at a time; a run that fails writes the rows
+    still waiting too, each with its errors, up to the failing step."""
+    out = tmp_path / "fail_rows"
+    with pytest.raises(SimulationError):
+        master.run(stub_ssp, sets=["Ins.fail_at_s=1.005"], out_dir=out, output_interval_s=0.01,
+                   progress=False, errors_module=fake_errors)
+    r = load_result(out / "result.csv")
+    assert len(r) == 101 and r["time"][-1] == 1.0
+    assert json.loads((out / "summary.json").read_text())["rows"] == 101
+    expected = fake_errors.navigation_errors({k: r[f"Trajectory.{k}"] for k in ("r_e_x_m", "r_e_y_m", "r_e_z_m",
+                                                                              "alt_m", "q_be_1", "q_be_2", "q_be_3")},
+                                             {k: r[f"Ins.{k}"] for k in ("r_e_x_m", "r_e_y_m", "r_e_z_m", "alt_m",
+                                                                         "q_be_1", "q_be_2", "q_be_3")}, None)
+    for k in E_KEYS:
+        np.testing.assert_array_equal(r[f"err_{k}"], expected[k])
 
 
 def test_stub_run_events_and_parameters(stub_ssp, tmp_path, fake_errors):

@@ -455,13 +455,22 @@ class _ErrorColumns:
         self.grid_normal_e = np.asarray(errors_module.grid_normal_e(*vals), dtype=float)
         self.reader = reader
 
-    def compute(self, row_wo_time: list) -> list:
+    def compute_rows(self, rows_wo_time: list) -> list:
+        """The ``err_*`` values of each row, in one call of the error function for all of them
+        (numpy's per-call cost, ~0.3 ms, is the same for one row as for many)."""
         if not self.active:
-            return []
-        truth = {k: np.array([v]) for k, v in self.reader.named(row_wo_time, TRUTH).items()}
-        ins = {k: np.array([v]) for k, v in self.reader.named(row_wo_time, INS).items()}
+            return [[] for _ in rows_wo_time]
+        named = [(self.reader.named(r, TRUTH), self.reader.named(r, INS)) for r in rows_wo_time]
+        truth = {k: np.array([t[k] for t, _ in named]) for k in named[0][0]}
+        ins = {k: np.array([i[k] for _, i in named]) for k in named[0][1]}
         err = self.fn(truth, ins, self.grid_normal_e)
-        return [float(np.asarray(err[k]).reshape(-1)[0]) for k in ERROR_KEYS]
+        cols = [np.asarray(err[k], dtype=float).reshape(-1).tolist() for k in ERROR_KEYS]
+        return [list(vals) for vals in zip(*cols)]
+
+
+#: recorded rows whose errors are computed together (result.csv lags by at most this many rows;
+#: a failed or finished run writes them all)
+ERROR_BATCH_ROWS = 64
 
 
 # --------------------------------------------------------------------------------------------
@@ -661,16 +670,25 @@ def simulate(setup: Setup, out_dir, progress: bool = True, errors_module=None,
             maxabs = [0.0] * len(errcols.columns)
             last_err: list = []
 
-            def record(t):
+            pending: list = []  # recorded rows waiting for their error columns
+
+            def flush():
                 nonlocal last_err
-                row = reader.read()
-                e = errcols.compute(row)
-                for i, x in enumerate(e):
-                    if not abs(x) <= maxabs[i]:  # also catches NaN
-                        maxabs[i] = abs(x)
-                last_err = e
-                recorder.write([t] + row + e)
-                state["rows"] += 1
+                if not pending:
+                    return
+                for row, e in zip(pending, errcols.compute_rows([r[1:] for r in pending])):
+                    for i, x in enumerate(e):
+                        if not abs(x) <= maxabs[i]:  # also catches NaN
+                            maxabs[i] = abs(x)
+                    last_err = e
+                    recorder.write(row + e)
+                    state["rows"] += 1
+                pending.clear()
+
+            def record(t):
+                pending.append([t] + reader.read())
+                if len(pending) >= ERROR_BATCH_ROWS:
+                    flush()
 
             record(t0)
             bar = _progress(n_steps, progress, setup.scenario)
@@ -685,6 +703,7 @@ def simulate(setup: Setup, out_dir, progress: bool = True, errors_module=None,
                     bar.update(end - bar.n)
             finally:
                 bar.close()
+            flush()
             loop_s = _time.perf_counter() - loop0
             timing = {"loop_s": loop_s, "us_per_step": 1e6 * loop_s / n_steps}
         except (_FmuCallFailed, FMICallException) as f:
@@ -704,6 +723,7 @@ def simulate(setup: Setup, out_dir, progress: bool = True, errors_module=None,
             for inst in instances.values():
                 inst.free()
             if recorder is not None:
+                flush()
                 recorder.close()  # the complete rows up to the failure
             _write_summary(out_dir, setup, state, wall0, None, None, timing, status="failed",
                            message=err.message, t_fail=err.t)
