@@ -10,8 +10,9 @@ Prints, and writes to ``results/bench/bench.json``:
      minus the sample at 10 % of the run);
   2. the FMI-call floor: three FMUs with the same ports whose ``do_step`` does nothing (the real
      slave scripts with ``do_step`` replaced), stepped by the same loop, against the real ones:
-     per step in the master's profile (the first 200 s) and over the whole run (the floor FMUs
-     through the same ``master.run``, same length, same recording);
+     per step in the master's profile (the first 200 s; ``--rounds`` alternating rounds, the
+     quickest of each counts, all are printed) and over the whole run (the floor FMUs through
+     the same ``master.run``, same length, same recording);
   3. fmpy's own ``simulate_ssp`` and our master on the same SSP over shortened runs (100, 300 and
      1000 s: simulate_ssp's cost per step grows with the length of the run, and both share a
      start-up of about a second -- numba's initialisation, unpacking and loading three FMUs --
@@ -184,6 +185,8 @@ def main(argv=None) -> int:
     ap.add_argument("--short-stop", type=float, nargs="+", default=[100.0, 300.0, 1000.0],
                     help="stop time(s) of the simulate_ssp comparison [s] (its cost per step grows with the run)")
     ap.add_argument("--profile-steps", type=int, default=20000)
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="alternating repetitions of the profiles and short runs (the quickest counts)")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "bench")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -192,15 +195,25 @@ def main(argv=None) -> int:
         tmp = Path(tmp)
         print("building the floor FMUs ...", flush=True)
         floor_ssp = build_floor_ssp(tmp)
-        print("profiling the real and the floor FMUs ...", flush=True)
-        res["profile_real"] = _in_child("child_profile", str(POLE), args.profile_steps)
-        res["profile_floor"] = _in_child("child_profile", str(floor_ssp), args.profile_steps)
+        print(f"profiling the real and the floor FMUs, {args.rounds} alternating rounds ...", flush=True)
+        rounds = [(_in_child("child_profile", str(POLE), args.profile_steps),
+                   _in_child("child_profile", str(floor_ssp), args.profile_steps)) for _ in range(args.rounds)]
+        res["profile_rounds"] = rounds
+        # the quickest round of each: timing noise on a shared machine only ever adds time
+        res["profile_real"] = min((r for r, _ in rounds), key=lambda x: x["total_us"])
+        res["profile_floor"] = min((f for _, f in rounds), key=lambda x: x["total_us"])
         res["calls_floor"] = _in_child("child_calls", str(floor_ssp))
         res["short"] = []
         for stop in args.short_stop:
-            print(f"simulate_ssp and our master over {stop:g} s ...", flush=True)
-            res["short"].append({"stop_s": stop, "simulate_ssp": _in_child("child_simulate_ssp", stop),
-                                 "ours": _in_child("child_ours_short", stop, str(tmp / f"short{stop:g}"))})
+            print(f"simulate_ssp and our master over {stop:g} s, {args.rounds} alternating rounds ...", flush=True)
+            sim, ours = [], []
+            for _ in range(args.rounds):
+                sim.append(_in_child("child_simulate_ssp", stop))
+                ours.append(_in_child("child_ours_short", stop, str(tmp / f"short{stop:g}")))
+            res["short"].append({"stop_s": stop, "simulate_ssp": min(sim, key=lambda x: x["wall_s"]),
+                                 "ours": min(ours, key=lambda x: x["wall_s"]),
+                                 "rounds_wall_s": {"simulate_ssp": [x["wall_s"] for x in sim],
+                                                   "ours": [x["wall_s"] for x in ours]}})
         print("the direct computation ...", flush=True)
         res["direct"] = _in_child("child_direct", min(args.full_stop, 2000.0))
         print(f"the full pole crossing ({args.full_stop:g} s) ...", flush=True)
@@ -226,8 +239,10 @@ def main(argv=None) -> int:
     print("\n| measurement | value | target |\n|---|---|---|")
     print(f"| full pole crossing, {f['steps']} steps | {f['wall_s']:.1f} s wall ({f['us_per_step']:.1f} us/step) | <= 60 s |")
     print(f"| peak memory of that run | {f['peak_rss_mb']:.0f} MB; growth after 10 %: {f['rss_growth_mb']:+.1f} MB | < 500 MB, no growth |")
-    print(f"| per step, real FMUs (profile) | {real:.1f} us | |")
-    print(f"| per step, FMI-call floor (do_step does nothing) | {floor:.1f} us | |")
+    pr = ", ".join(f"{r['total_us']:.1f}/{f['total_us']:.1f}" for r, f in res["profile_rounds"])
+    print(f"| profile rounds, real/floor us per step | {pr} | |")
+    print(f"| per step, real FMUs (profile, quickest round) | {real:.1f} us | |")
+    print(f"| per step, FMI-call floor (do_step does nothing, quickest round) | {floor:.1f} us | |")
     print(f"| real / floor | {r['per_step_over_floor']:.2f} | <= 2 |")
     for name, us in res["calls_floor"].items():
         if name != "exit_code":
@@ -245,8 +260,9 @@ def main(argv=None) -> int:
               f"{r['simulate_ssp_over_ours_per_added_step']:.1f} | >= 5 |")
     print(f"| direct computation, no FMI | {res['direct']['us_per_step']:.1f} us/step | |")
     print(f"| FMUs / direct | {r['fmu_over_direct']:.2f} | |")
-    bad = [k for k in ("full", "full_floor", "profile_real", "profile_floor", "calls_floor", "direct")
-           if res[k].get("exit_code")]
+    bad = [k for k in ("full", "full_floor", "calls_floor", "direct") if res[k].get("exit_code")]
+    bad += [f"profile round {i + 1}" for i, (r, f) in enumerate(res["profile_rounds"])
+            if r.get("exit_code") or f.get("exit_code")]
     bad += [f"short {c['stop_s']:g} s" for c in res["short"]
             if c["simulate_ssp"].get("exit_code") or c["ours"].get("exit_code")]
     if bad:
