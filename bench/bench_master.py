@@ -126,8 +126,8 @@ def child_calls(ssp: str, n: int = 20000) -> dict:
     try:
         with fmulog.collecting():
             plan = master._initialize(setup, instances)
-            _, do_step, c, transfers = plan[0]
-            get, c1, vrs, m, buf, sets, _ = transfers[0]
+            _, do_step, c, transfers, _ = plan[0]
+            get, c1, vrs, m, buf, sets, *_ = transfers[0]
             set_, c2, vrs2, m2, view, *_ = sets[0]
             calls = {"fmi2DoStep": lambda k: do_step(c, k * 0.01, 0.01, 1),
                      f"fmi2GetReal ({m} values)": lambda k: get(c1, vrs, m, buf),

@@ -362,3 +362,35 @@ def test_csv_recorder_round_trip_and_atomicity(tmp_path):
             rec.write([1.0])
             raise RuntimeError
     assert sorted(p.name for p in tmp_path.iterdir()) == ["result.csv"]
+
+
+def test_a_destination_fed_by_two_sources_is_set_once_per_step(pole):
+    """The Ins takes its inputs from the Imu (12) and the Trajectory (the altitude aid): one merged
+    fmi2SetReal just before its doStep, gathered from both sources' buffers in its valueReference
+    order; after a step its inputs are exactly the sources' current outputs."""
+    from sins_fmu import fmulog
+
+    setup = master.prepare(pole, output_interval_s=1.0)
+    instances = {}
+    try:
+        with fmulog.collecting():
+            plan = master._initialize(setup, instances)
+            by = {p[0]: p for p in plan}
+            (_, _, _, _, _, copies, _), = by["Ins"][4]            # one merged set, two runs
+            assert len(copies) == 2 and not by["Trajectory"][4] and not by["Imu"][4]
+            traj_sets = by["Trajectory"][3][0][5]
+            assert [s[5] for s in traj_sets] == ["Imu"]           # set right after the get
+            assert [s[5] for s in by["Trajectory"][3][0][7]] == ["Ins"]  # only while initialising
+            master._step_loop(plan, setup.t0, setup.step, 0, 7, None, None)
+            v = {n: setup.components[n].variables for n in ("Trajectory", "Imu", "Ins")}
+            ins_in = [n for n, x in v["Ins"].items() if x.causality == "input"]
+            got = dict(zip(ins_in, instances["Ins"].fmu.getReal([v["Ins"][n].valueReference for n in ins_in])))
+            for c in setup.structure.connections:
+                if c.end_element == "Ins":
+                    src = instances[c.start_element].fmu.getReal([v[c.start_element][c.start_connector].valueReference])
+                    assert got[c.end_connector] == src[0], c.end_connector
+            assert len(got) == 13
+    finally:
+        for inst in instances.values():
+            inst.free()
+        setup.cleanup()

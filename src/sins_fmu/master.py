@@ -336,15 +336,28 @@ def _vr_array(vrs):
 
 
 def build_transfers(setup: Setup, instances: dict) -> list:
-    """Per component, in stepping order: ``(name, doStep, component, [transfer, ...])``.
+    """Per component, in stepping order: ``(name, doStep, component, [transfer, ...], [merged
+    set, ...])``.
 
-    A transfer is ``(get, component, vrs, n, buffer, [(set, component, vrs, m, view, dest,
-    set_name), ...], get_name)``: one Get of the source outputs into ``buffer``, then one Set per
-    destination component ``dest`` from a contiguous slice ``view`` of it (same ctypes memory,
-    no copy). The functions are bare ctypes calls (:func:`_raw`) returning the FMI status.
+    A transfer is ``(get, component, vrs, n, buffer, sets, get_name, init_sets)``: one Get of the
+    source outputs into ``buffer`` right after the source's doStep, grouped by destination, then
+    ``sets``: one Set ``(set, component, vrs, m, view, dest, set_name)`` per destination fed by
+    this source alone, from the contiguous slice ``view`` of the buffer (same ctypes memory, no
+    copy). A destination fed by several sources is set once per step instead, just before its
+    own doStep, by a merged set ``(set, component, vrs, m, buffer, copies, set_name)``: the
+    ``copies`` (memmove ``(dst, src, nbytes)``) gather its inputs from the sources' buffers in
+    its valueReference order (one FMI call instead of one per source; in dependency order the
+    values are the same). ``init_sets`` are that destination's per-source sets, used only to
+    propagate outputs while the components initialise one after another (:func:`_propagate`).
+    The functions are bare ctypes calls (:func:`_raw`) returning the FMI status.
     """
     conns = setup.structure.connections
-    plan = []
+    sources_of: dict = {}          # (dest, type) -> {source}
+    for c in conns:
+        t = variable_type(setup.components[c.start_element].variables[c.start_connector])
+        if t in _CTYPES:
+            sources_of.setdefault((c.end_element, t), set()).add(c.start_element)
+    plan, gathered = [], {}        # gathered: (dest, type) -> [(dest vr, source buffer, offset)]
     for name, inst in instances.items():
         fmu = inst.fmu
         src_vars = setup.components[name].variables
@@ -361,19 +374,43 @@ def build_transfers(setup: Setup, instances: dict) -> list:
                 groups.setdefault(c.end_element, []).append((sv.valueReference, dv.valueReference))
             if not groups:
                 continue
+            for pairs in groups.values():  # in the destination's valueReference order: its inputs
+                pairs.sort(key=lambda sd: sd[1])  # come in runs (cheap slices, few merged copies)
             src_vrs = [s for pairs in groups.values() for s, _ in pairs]
             buf = (ctype * len(src_vrs))()
-            sets, offset = [], 0
+            sets, init_sets, offset = [], [], 0
             for dest, pairs in groups.items():
                 m = len(pairs)
                 view = (ctype * m).from_buffer(buf, offset * ctypes.sizeof(ctype))
                 dfmu = instances[dest].fmu
-                sets.append((_raw(dfmu, f"fmi2Set{type_}"), dfmu.component, _vr_array([d for _, d in pairs]), m,
-                             view, dest, f"fmi2Set{type_}"))
+                entry = (_raw(dfmu, f"fmi2Set{type_}"), dfmu.component, _vr_array([d for _, d in pairs]), m,
+                         view, dest, f"fmi2Set{type_}")
+                if len(sources_of[(dest, type_)]) > 1:
+                    init_sets.append(entry)
+                    gathered.setdefault((dest, type_), []).extend(
+                        (d, buf, offset + j) for j, (_, d) in enumerate(pairs))
+                else:
+                    sets.append(entry)
                 offset += m
             transfers.append((_raw(fmu, f"fmi2Get{type_}"), fmu.component, _vr_array(src_vrs), len(src_vrs), buf,
-                              sets, f"fmi2Get{type_}"))
-        plan.append((name, _raw(fmu, "fmi2DoStep"), fmu.component, transfers))
+                              sets, f"fmi2Get{type_}", init_sets))
+        plan.append((name, _raw(fmu, "fmi2DoStep"), fmu.component, transfers, []))
+    merged = {name: pre for name, _, _, _, pre in plan}
+    for (dest, type_), items in gathered.items():
+        ctype, size = _CTYPES[type_], ctypes.sizeof(_CTYPES[type_])
+        items.sort(key=lambda it: it[0])
+        dbuf = (ctype * len(items))()
+        copies = []                # contiguous runs: same source buffer, consecutive offsets
+        for k, (_, sbuf, off) in enumerate(items):
+            if copies and copies[-1][3] is sbuf and copies[-1][4] + copies[-1][5] == off:
+                dst, src, nbytes, _, start, n = copies[-1]
+                copies[-1] = (dst, src, nbytes + size, sbuf, start, n + 1)
+            else:
+                copies.append((ctypes.addressof(dbuf) + k * size, ctypes.addressof(sbuf) + off * size, size,
+                               sbuf, off, 1))
+        dfmu = instances[dest].fmu
+        merged[dest].append((_raw(dfmu, f"fmi2Set{type_}"), dfmu.component, _vr_array([it[0] for it in items]),
+                             len(items), dbuf, [c[:3] for c in copies], f"fmi2Set{type_}"))
     return plan
 
 
@@ -571,12 +608,12 @@ def _propagate(plan) -> None:
     """Copy every connection once (the inputs' values at t0 after initialization)."""
     from fmpy.fmi1 import FMICallException
 
-    for _, _, _, transfers in plan:
-        for get, c, vrs, n, buf, sets, get_name in transfers:
+    for _, _, _, transfers, _ in plan:
+        for get, c, vrs, n, buf, sets, get_name, init_sets in transfers:
             status = get(c, vrs, n, buf)
             if status > 1:
                 raise FMICallException(get_name, status)
-            for set_, c2, vrs2, m, view, _, set_name in sets:
+            for set_, c2, vrs2, m, view, _, set_name in sets + init_sets:
                 status = set_(c2, vrs2, m, view)
                 if status > 1:
                     raise FMICallException(set_name, status)
@@ -590,6 +627,7 @@ def _step_loop(plan, t0: float, h: float, k0: int, k1: int, ev, detector, log=No
     change the FMU did not log, stamped at most one output interval late."""
     from fmpy.fmi1 import FMICallException
 
+    memmove = ctypes.memmove
     name = None
     k = k0
     if detector is not None:
@@ -606,11 +644,17 @@ def _step_loop(plan, t0: float, h: float, k0: int, k1: int, ev, detector, log=No
     try:
         for k in range(k0, k1):
             t = t0 + k * h
-            for name, do_step, c, transfers in plan:
+            for name, do_step, c, transfers, merged in plan:
+                for set_, c0, vrs0, m0, buf0, copies, set_name in merged:
+                    for dst, src, nbytes in copies:
+                        memmove(dst, src, nbytes)
+                    status = set_(c0, vrs0, m0, buf0)
+                    if status > 1:
+                        raise FMICallException(set_name, status)
                 status = do_step(c, t, h, 1)
                 if status > 1:
                     raise FMICallException("fmi2DoStep", status)
-                for get, c1, vrs, n, buf, sets, get_name in transfers:
+                for get, c1, vrs, n, buf, sets, get_name, _ in transfers:
                     status = get(c1, vrs, n, buf)
                     if status > 1:
                         raise FMICallException(get_name, status)
@@ -880,18 +924,23 @@ def profile(ssp_path, n_steps: int = 2000, sets: Iterable[str] = ()) -> dict:
             start2 = pc()
             for k in range(half, n_steps):
                 t = t0 + k * h
-                for name, do_step, c, transfers in plan:
+                for name, do_step, c, transfers, merged in plan:
+                    a0 = pc()
+                    for set_, c0, vrs0, m0, buf0, copies, _ in merged:
+                        for dst, src, nbytes in copies:
+                            ctypes.memmove(dst, src, nbytes)
+                        set_(c0, vrs0, m0, buf0)
                     a = pc()
                     do_step(c, t, h, 1)
                     b = pc()
-                    for get, c1, vrs, n, buf, sets_, _ in transfers:
+                    for get, c1, vrs, n, buf, sets_, *_ in transfers:
                         get(c1, vrs, n, buf)
                         for set_, c2, vrs2, m, view, *_ in sets_:
                             set_(c2, vrs2, m, view)
                     d = pc()
                     per[name] += b - a
                     t_step += b - a
-                    t_xfer += d - b
+                    t_xfer += (d - b) + (a - a0)
                 if ev:
                     a = pc()
                     ev_get(ev_c, ev_vrs, ev_n, ev_buf)
