@@ -11,8 +11,9 @@ the model descriptions (SSD bindings < ``--ssv`` files < ``--set`` overrides; an
   (never accumulated), copying each component's outputs to the connected inputs right after
   its doStep, through preallocated ctypes arrays and bare ctypes calls of ``fmi2GetReal`` /
   ``fmi2SetReal`` / ``fmi2DoStep`` from the FMU's library loaded by fmpy (the output buffer of a
-  component is laid out so that each destination's inputs are a contiguous slice: one GetReal +
-  one SetReal per pair);
+  component is laid out so that each destination's inputs are a contiguous slice: one GetReal
+  per source and one SetReal per destination fed by it alone; a destination fed by several
+  sources gets one SetReal just before its own doStep, gathered from their buffers);
 * reads the Ins event outputs with one ``fmi2GetInteger`` per step and reports changes;
 * records the Trajectory and Ins outputs every ``output_interval_s`` (and at t0 and the stop
   time), with the navigation errors as ``err_*`` columns, streaming to ``result.csv``;
