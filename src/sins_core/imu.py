@@ -27,6 +27,7 @@ import numpy as np
 
 from . import imu_kernels as IK
 from . import noise
+from .workspace import WorkspaceViews
 
 AXES = ("x", "y", "z")
 MIS_PAIRS = ("xy", "xz", "yx", "yz", "zx", "zy")
@@ -122,7 +123,7 @@ class ImuErrors:
         return all(t.deterministic_is_zero() and t.noise_is_zero() for t in (self.gyro, self.accel))
 
 
-class _Triad:
+class _Triad(WorkspaceViews):
     """One triad's model state: last true sample, noise state and its discretization.
 
     ImuModel.step_into runs the compiled kernel (sins_core.imu_kernels) on it; :meth:`sample`,
@@ -157,20 +158,8 @@ class _Triad:
                 state.gm, state.rrw, state.remainder, state.w)
         self.zbuf, self.zi = _NO_Z_BLOCK, 1            # empty: the first step draws a block
 
-    _VIEWS = ("x0", "cst", "flags", "st", "out")
-
-    def _bind_views(self):
-        for name, view in zip(self._VIEWS, IK.views(self.ws)):
-            setattr(self, name, view)
-
-    # copies (FMU state, pickling) carry the workspace only and re-make its views: a deep copy
-    # would otherwise turn each view into an array of its own, detached from the kernel's
-    def __getstate__(self):
-        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        self._bind_views()
+    _VIEWS = ("x0", "cst", "flags", "st", "out")   # imu_kernels.views order (WorkspaceViews)
+    _views_of = staticmethod(IK.views)
 
     def _shape(self, v):
         return self.one_plus_m @ v if self.mis else v

@@ -39,6 +39,7 @@ import numpy as np
 from . import dopri, earth
 from . import ins_kernels as K
 from .rotations import euler_krylov_to_quat, quat_axis, quat_conj, quat_mul, quat_to_dcm, quat_to_euler_krylov
+from .workspace import WorkspaceViews
 
 EULER, QUATERNION = 1, 2
 ALIGNMENT, NAVIGATION = 1, 2
@@ -111,7 +112,7 @@ def _rot2(kappa, a1, a3):
     return c * a1 + s * a3, -s * a1 + c * a3
 
 
-class InsCore:
+class InsCore(WorkspaceViews):
     """One INS instance: state, mode flags and the integrator's step proposal; no globals."""
 
     def __init__(self, p, t0=0.0):
@@ -159,20 +160,10 @@ class InsCore:
         else:
             self._quiet_lat = self._quiet_pitch = -1.0
 
+    # ins_kernels.views order (WorkspaceViews: copies re-make these views of _ws)
     _VIEWS = ("hist", "prm", "_atol", "_coef", "_ch", "_k", "_ytmp", "_u", "_fail", "_out")
-
-    def _bind_views(self):
-        for name, view in zip(self._VIEWS, K.views(self._ws)):
-            setattr(self, name, view)
-
-    # copies (FMU state, pickling) carry the workspace only and re-make its views: a deep copy
-    # would otherwise turn each view into an array of its own, detached from the kernels'
-    def __getstate__(self):
-        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        self._bind_views()
+    _WS = "_ws"
+    _views_of = staticmethod(K.views)
 
     @property
     def atol_vec(self):

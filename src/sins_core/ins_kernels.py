@@ -41,11 +41,10 @@ _SIZES = (("hist", N_HIST), ("prm", N_PRM), ("atol", 12), ("coef", 30), ("ch", 3
           ("u", 6), ("fail", 4), ("out", N_OUT))
 (W_HIST, W_PRM, W_ATOL, W_COEF, W_CH, W_K, W_YTMP, W_U, W_FAIL, W_OUT, N_WS) = np.cumsum(
     [0] + [n for _, n in _SIZES]).tolist()
-WS_NAMES = tuple(name for name, _ in _SIZES)
 
 
 def views(ws):
-    """The named arrays of a workspace (WS_NAMES order), as views of it."""
+    """(hist, prm, atol, coef, ch, k, ytmp, u, fail, out) of a workspace, as views of it."""
     return (ws[W_HIST:W_PRM], ws[W_PRM:W_ATOL], ws[W_ATOL:W_COEF], ws[W_COEF:W_CH].reshape((5, 6)), ws[W_CH:W_K],
             ws[W_K:W_YTMP].reshape((7, 12)), ws[W_YTMP:W_U], ws[W_U:W_FAIL], ws[W_FAIL:W_OUT], ws[W_OUT:N_WS])
 
