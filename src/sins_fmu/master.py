@@ -41,7 +41,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from . import fmulog
+from . import fmulog, stepper
 from . import parameters as params_mod
 from .errors import InputError, SimulationError, SspError
 from .events import EVENT_VARIABLES, ChangeDetector
@@ -63,25 +63,38 @@ _CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c
 _VR = ctypes.c_uint
 
 
-def _get_set_proto(ctype):
-    return ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(_VR), ctypes.c_size_t,
-                            ctypes.POINTER(ctype))
+def _prototypes(functype) -> dict:
+    """FMI 2.0 prototypes (fmi2FunctionTypes.h) of the calls made every communication step."""
+    protos = {"fmi2DoStep": functype(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                                     ctypes.c_int)}
+    for t, c in _CTYPES.items():
+        protos[f"fmi2Get{t}"] = protos[f"fmi2Set{t}"] = functype(
+            ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(_VR), ctypes.c_size_t, ctypes.POINTER(c))
+    return protos
 
 
-#: FMI 2.0 prototypes (fmi2FunctionTypes.h) of the calls made every communication step
-_PROTOTYPES = {"fmi2DoStep": ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
-                                              ctypes.c_int)}
-for _t, _c in _CTYPES.items():
-    _PROTOTYPES[f"fmi2Get{_t}"] = _PROTOTYPES[f"fmi2Set{_t}"] = _get_set_proto(_c)
+#: calls that release the GIL (any FMU) and calls that keep it (an FMU that runs Python)
+_PROTOTYPES = {False: _prototypes(ctypes.CFUNCTYPE), True: _prototypes(ctypes.PYFUNCTYPE)}
 
 
-def _raw(fmu, function: str):
+def _runs_python(md) -> bool:
+    """True for an FMU built by PythonFMU: every call of its library runs the slave's Python code
+    in this process's interpreter and takes the GIL first."""
+    return str(getattr(md, "generationTool", "") or "").startswith("PythonFMU")
+
+
+def _raw(inst, function: str):
     """The FMU library's ``function`` as a bare ctypes function with its FMI 2.0 prototype.
 
     The stepping loop calls these directly and checks the returned status itself (> fmi2Warning
     fails, as fmpy's wrapper does): fmpy's Python wrapper around each call costs ~0.4 us, and a
-    step makes eight. Everything else (set-up, parameters, recording, free) goes through fmpy."""
-    return _PROTOTYPES[function]((function, fmu.dll))
+    step makes seven. Everything else (set-up, parameters, recording, free) goes through fmpy.
+
+    ctypes releases the GIL around a foreign call, and a PythonFMU takes it straight back to run
+    its slave: for those FMUs the call keeps the GIL instead (ctypes.PYFUNCTYPE), which saves the
+    hand-over, ~0.1-0.3 us per call. Any other FMU's calls release it, so that its native code
+    never blocks this process's other threads (a Dask worker's heartbeat, the progress bar)."""
+    return _PROTOTYPES[_runs_python(inst.info.md)][function]((function, inst.fmu.dll))
 
 
 # --------------------------------------------------------------------------------------------
@@ -336,6 +349,18 @@ def _vr_array(vrs):
     return (_VR * len(vrs))(*vrs)
 
 
+class Plan(list):
+    """build_transfers' entries, one per component in stepping order, with the compiled step
+    function (stepper.compile_steps) of the last (t0, h) it was asked for."""
+
+    _compiled = None
+
+    def steps(self, t0: float, h: float):
+        if self._compiled is None or self._compiled[0] != (t0, h):
+            self._compiled = ((t0, h), stepper.compile_steps(self, t0, h, fmulog.COUNT, _FmuCallFailed))
+        return self._compiled[1]
+
+
 def build_transfers(setup: Setup, instances: dict) -> list:
     """Per component, in stepping order: ``(name, doStep, component, [transfer, ...], [merged
     set, ...])``.
@@ -384,7 +409,7 @@ def build_transfers(setup: Setup, instances: dict) -> list:
                 m = len(pairs)
                 view = (ctype * m).from_buffer(buf, offset * ctypes.sizeof(ctype))
                 dfmu = instances[dest].fmu
-                entry = (_raw(dfmu, f"fmi2Set{type_}"), dfmu.component, _vr_array([d for _, d in pairs]), m,
+                entry = (_raw(instances[dest], f"fmi2Set{type_}"), dfmu.component, _vr_array([d for _, d in pairs]), m,
                          view, dest, f"fmi2Set{type_}")
                 if len(sources_of[(dest, type_)]) > 1:
                     init_sets.append(entry)
@@ -393,10 +418,11 @@ def build_transfers(setup: Setup, instances: dict) -> list:
                 else:
                     sets.append(entry)
                 offset += m
-            transfers.append((_raw(fmu, f"fmi2Get{type_}"), fmu.component, _vr_array(src_vrs), len(src_vrs), buf,
+            transfers.append((_raw(inst, f"fmi2Get{type_}"), fmu.component, _vr_array(src_vrs), len(src_vrs), buf,
                               sets, f"fmi2Get{type_}", init_sets))
-        plan.append((name, _raw(fmu, "fmi2DoStep"), fmu.component, transfers, []))
+        plan.append((name, _raw(inst, "fmi2DoStep"), fmu.component, transfers, []))
     merged = {name: pre for name, _, _, _, pre in plan}
+    plan = Plan(plan)
     for (dest, type_), items in gathered.items():
         ctype, size = _CTYPES[type_], ctypes.sizeof(_CTYPES[type_])
         items.sort(key=lambda it: it[0])
@@ -410,7 +436,7 @@ def build_transfers(setup: Setup, instances: dict) -> list:
                 copies.append((ctypes.addressof(dbuf) + k * size, ctypes.addressof(sbuf) + off * size, size,
                                sbuf, off, 1))
         dfmu = instances[dest].fmu
-        merged[dest].append((_raw(dfmu, f"fmi2Set{type_}"), dfmu.component, _vr_array([it[0] for it in items]),
+        merged[dest].append((_raw(instances[dest], f"fmi2Set{type_}"), dfmu.component, _vr_array([it[0] for it in items]),
                              len(items), dbuf, [c[:3] for c in copies], f"fmi2Set{type_}"))
     return plan
 
@@ -526,7 +552,7 @@ def _events_reader(setup: Setup, instances: dict):
     fmu = instances[INS].fmu
     vrs = _vr_array([vars_[n].valueReference for n in names])
     buf = (ctypes.c_int * len(names))()
-    return names, _checked(_raw(fmu, "fmi2GetInteger"), "fmi2GetInteger"), fmu.component, vrs, len(names), buf
+    return names, _checked(_raw(instances[INS], "fmi2GetInteger"), "fmi2GetInteger"), fmu.component, vrs, len(names), buf
 
 
 def _checked(raw, function: str):
@@ -621,63 +647,44 @@ def _propagate(plan) -> None:
 
 
 def _step_loop(plan, t0: float, h: float, k0: int, k1: int, ev, detector, log=None) -> None:
-    """Steps k0 .. k1-1 (Gauss-Seidel, t_k = t0 + k*h). With a detector, the Ins event outputs
-    are read and checked, with any new Ins log messages, for events: every step until the Ins
-    has reported an event in its log (detector.log_driven), from then on in the steps with new
-    log messages and once at the start of every call (every output interval), which catches a
-    change the FMU did not log, stamped at most one output interval late."""
+    """Steps k0 .. k1-1 (Gauss-Seidel, t_k = t0 + k*h), by the plan's compiled step function
+    (stepper.compile_steps). With a detector, the Ins event outputs are read and checked, with
+    any new Ins log messages, for events: every step until the Ins has reported an event in its
+    log (detector.log_driven), from then on in the steps with new log messages and once at the
+    start of every call (every output interval), which catches a change the FMU did not log,
+    stamped at most one output interval late."""
     from fmpy.fmi1 import FMICallException
 
-    memmove = ctypes.memmove
-    name = None
+    steps = plan.steps(t0, h) if isinstance(plan, Plan) else \
+        stepper.compile_steps(plan, t0, h, fmulog.COUNT, _FmuCallFailed)
+    if detector is None:
+        steps(k0, k1, False, 0)
+        return
+    ev_get, ev_c, ev_vrs, ev_n, ev_buf = ev
+    count = fmulog.COUNT
+    seen = count[0]
     k = k0
-    if detector is not None:
-        ev_get, ev_c, ev_vrs, ev_n, ev_buf = ev
-        last = detector.last
-        count = fmulog.COUNT
-        seen = count[0]
-        log_driven = detector.log_driven
-        if log_driven:
-            ev_get(ev_c, ev_vrs, ev_n, ev_buf)
-            if ev_buf[:] != last:
-                detector.update(t0 + k0 * h, ev_buf[:], [])
-                last = detector.last
     try:
-        for k in range(k0, k1):
-            t = t0 + k * h
-            for name, do_step, c, transfers, merged in plan:
-                for set_, c0, vrs0, m0, buf0, copies, set_name in merged:
-                    for dst, src, nbytes in copies:
-                        memmove(dst, src, nbytes)
-                    status = set_(c0, vrs0, m0, buf0)
-                    if status > 1:
-                        raise FMICallException(set_name, status)
-                status = do_step(c, t, h, 1)
-                if status > 1:
-                    raise FMICallException("fmi2DoStep", status)
-                for get, c1, vrs, n, buf, sets, get_name, _ in transfers:
-                    status = get(c1, vrs, n, buf)
-                    if status > 1:
-                        raise FMICallException(get_name, status)
-                    for set_, c2, vrs2, m, view, dest, set_name in sets:
-                        status = set_(c2, vrs2, m, view)
-                        if status > 1:
-                            name = dest
-                            raise FMICallException(set_name, status)
-            if detector is None or (log_driven and count[0] == seen):
-                continue
-            name = INS
+        if detector.log_driven:
+            ev_get(ev_c, ev_vrs, ev_n, ev_buf)
+            if ev_buf[:] != detector.last:
+                detector.update(t0 + k0 * h, ev_buf[:], [])
+        while k < k1:
+            if detector.log_driven:         # run until a step logs something
+                k = steps(k, k1, True, seen)
+                if count[0] == seen:
+                    break                   # k == k1
+            else:                           # one step, then look at the event outputs
+                k = steps(k, k + 1, False, 0)
             ev_get(ev_c, ev_vrs, ev_n, ev_buf)
             cur = ev_buf[:]
-            if cur != last or count[0] != seen:
+            if cur != detector.last or count[0] != seen:
                 msgs = [r[3] for r in fmulog.since(log, seen) if r[0] == INS and r[1] == 0] \
                     if log is not None else []
-                detector.update(t0 + (k + 1) * h, cur, msgs)
-                log_driven = detector.log_driven
-                last = cur
+                detector.update(t0 + k * h, cur, msgs)
                 seen = count[0]
-    except FMICallException as e:
-        raise _FmuCallFailed(e, name, t0 + k * h) from None
+    except FMICallException as e:           # the event read (the steps raise _FmuCallFailed)
+        raise _FmuCallFailed(e, INS, t0 + k * h) from None
 
 
 def simulate(setup: Setup, out_dir, progress: bool = True, errors_module=None,
