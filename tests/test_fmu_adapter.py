@@ -14,6 +14,7 @@ import uuid
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
@@ -630,3 +631,41 @@ def test_checked_outputs_model_must_vouch(tmp_path):
     assert b.do_step(0.0, 0.1) is False
     assert "on_step returned None: a CHECKED_OUTPUTS model must return True" in b.last_error
     assert b.do_step(0.1, 0.1) is False and "refusing to step" in b.last_error
+
+
+def test_get_set_memo_follows_the_references(tmp_path):
+    """get/set remember the last references (a master repeats them every step): alternating,
+    overlapping, contiguous (struct/memoryview copies) and scattered (numpy) references all read
+    and write exactly the store entries the valueReferences name."""
+    cls = _direct_class(tmp_path, "Memo")
+    s = cls(instance_name="memo")
+    vr = {v.name: k for k, v in enumerate(cls.VARIABLES)}
+    s.exit_initialization_mode()
+    u = [vr[f"u{k:02d}"] for k in range(13)]
+    cases = [u, u[2:5], u, [u[4], u[0], u[7]], u[:1], [u[3], vr["in_x_mps2"]], u]
+    rng = np.random.default_rng(5)
+    for refs in cases * 2:
+        values = rng.normal(size=len(refs)).tolist()
+        s.set_real(list(refs), values)
+        assert s.get_real(list(refs)) == values
+        assert [s.r[cls.IDX[cls.VARIABLES[k].name]] for k in refs] == values   # the store itself
+        other = [k for k in u if k not in refs]
+        assert s.get_real(other) == [s.r[cls.IDX[cls.VARIABLES[k].name]] for k in other]
+
+
+def test_set_memo_does_not_outlive_initialization_or_a_restore(tmp_path):
+    """A parameter set before exitInitializationMode is remembered; the same set afterwards must
+    still be refused, and allowed again after restoring a state taken before initialization."""
+    cls = type("MemoState", (_direct_class(tmp_path, "MemoStateBase"),), dict(STATE_ATTRS=()))
+    s = cls(instance_name="ms")
+    vr = {v.name: k for k, v in enumerate(cls.VARIABLES)}
+    s.set_real([vr["gain"]], [3.0])
+    s.set_real([vr["gain"]], [4.0])                         # through the memo
+    before = s._get_fmu_state()
+    s.exit_initialization_mode()
+    with pytest.raises(Exception, match="cannot set parameter 'gain' after initialization"):
+        s.set_real([vr["gain"]], [5.0])
+    assert s.value("gain") == 4.0
+    s._set_fmu_state(before)
+    s.set_real([vr["gain"]], [6.0])
+    assert s.value("gain") == 6.0

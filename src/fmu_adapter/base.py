@@ -64,6 +64,7 @@ import weakref
 from abc import abstractmethod
 from dataclasses import dataclass
 from functools import partial
+from struct import pack_into
 from typing import Any, Optional
 from xml.etree.ElementTree import Element, SubElement
 
@@ -430,6 +431,11 @@ class SpecSlave(Fmi2Slave):
             self.default_experiment = DefaultExperiment(
                 d.get("start"), d.get("stop"), d.get("step"), d.get("tolerance"))
         self.r = cls._R0.copy()
+        # byte and float64 views of the Real store for get/set of contiguous runs (struct and
+        # memoryview copies are ~2x quicker than numpy's for a dozen values); the store is only
+        # ever written in place (FMU-state restores too), so the views stay valid
+        self._r_bytes, self._r_f64 = memoryview(self.r).cast("B"), memoryview(self.r)
+        self._get_memo = self._set_memo = (None,)   # the last references: (vrs, ...)
         self.i = list(cls._I0)
         self.b = list(cls._B0)
         self.s = list(cls._S0)
@@ -530,6 +536,7 @@ class SpecSlave(Fmi2Slave):
         except Exception as e:  # ValueError: a message for the user; anything else: say where
             self._to_wrapper(e, "exitInitializationMode: ")
         self._initialized = True
+        self._set_memo = (None,)  # what may be set has changed
 
     def do_step(self, current_time, step_size):
         # the per-step path: two flags, on_step, and the output check unless on_step vouches for
@@ -631,23 +638,46 @@ class SpecSlave(Fmi2Slave):
     # try costs nothing in Python >= 3.11 unless something is raised.
     def get_real(self, vrs):
         try:
-            idx = self._GET["Real"].get(tuple(vrs))
-            if idx is None:
-                idx = self._lookup("Real", vrs, False)
-            return self.r[idx].tolist()  # the wrapper needs a list of Python floats
+            memo = self._get_memo       # a master asks for the same references every step
+            if vrs != memo[0]:
+                memo = self._real_memo(vrs, False)
+            if memo[1]:
+                return self._r_f64[memo[2]].tolist()  # the wrapper needs a list of Python floats
+            return self.r[memo[2]].tolist()
         except Exception as e:
             self._to_wrapper(e)
 
     def set_real(self, vrs, values):
         try:
-            idx = self._SET["Real"][self._initialized].get(tuple(vrs))
-            if idx is None:
-                idx = self._lookup("Real", vrs, True, values)
-            self.r[idx] = values
+            memo = self._set_memo
+            if vrs != memo[0]:
+                memo = self._real_memo(vrs, True, values)
+            if memo[1]:
+                pack_into(memo[3], self._r_bytes, memo[4], *values)
+            else:
+                self.r[memo[2]] = values
             if not math.isfinite(sum(values)):  # a hint (overflow too): do_step checks exactly
                 self._inputs_suspect = True
         except Exception as e:
             self._to_wrapper(e)
+
+    def _real_memo(self, vrs, setting: bool, values=None) -> tuple:
+        """``(vrs, contiguous, selector, struct format, byte offset)`` of Real references, kept
+        as the last get (set) when the references may be cached (not tunable parameters)."""
+        cache = self._SET["Real"][self._initialized] if setting else self._GET["Real"]
+        key = tuple(vrs)
+        sel = cache.get(key)
+        if sel is None:
+            sel = self._lookup("Real", vrs, setting, values)
+        contiguous = isinstance(sel, slice)
+        n = sel.stop - sel.start if contiguous else 0
+        memo = (list(vrs), contiguous, sel, f"={n}d", 8 * sel.start if contiguous else 0)
+        if key in cache:
+            if setting:
+                self._set_memo = memo
+            else:
+                self._get_memo = memo
+        return memo
 
     def _get_list(self, typ, store, vrs):
         try:
@@ -735,6 +765,7 @@ class SpecSlave(Fmi2Slave):
                 else:
                     self.__dict__[n] = v
             self._inputs_suspect = True
+            self._set_memo = (None,)  # _initialized may have changed
         except Exception as e:
             self._to_wrapper(e, "fmi2SetFMUstate: ")
 
