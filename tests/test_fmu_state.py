@@ -114,9 +114,9 @@ class Component:
 class System:
     """Trajectory -> Imu -> Ins, Gauss-Seidel at t_k = k h (the architecture's connections)."""
 
-    def __init__(self, fmus: dict, params: dict = SCENARIO, prefix: str = ""):
+    def __init__(self, fmus: dict, params: dict = SCENARIO, prefix: str = "", initialize: bool = True):
         self.c = {n: Component(fmus[n], prefix + n) for n in ORDER}
-        for n in ORDER:
+        for n in ORDER if initialize else ():
             self.c[n].initialize(params.get(n, {}))
         T, I, N = (self.c[n] for n in ORDER)
         sig = [v.name for v in T.md.modelVariables if v.causality == "output"
@@ -220,6 +220,27 @@ def test_rollback_is_bit_identical(real_fmus, reference):
     for run in (second, third, fourth, fifth):
         assert run.shape == ref[K1:].shape
         assert np.array_equal(run, ref[K1:]), np.max(np.abs(run - ref[K1:]))
+
+
+def test_serialized_state_continues_in_instances_never_initialized(real_fmus, reference):
+    """fmi2DeSerializeFMUstate into other instances, only instantiated (on_initialize never ran
+    there, so nothing derived from the state exists yet): they continue bit for bit."""
+    ref, _ = reference
+    a = System(real_fmus, prefix="ser_a_")
+    try:
+        a.run_to(K1)
+        blobs = {n: a.c[n].fmu.serializeFMUstate(st) for n, st in a.get_state().items()}
+    finally:
+        a.free()
+    b = System(real_fmus, prefix="ser_b_", initialize=False)
+    try:
+        states = {n: b.c[n].fmu.deSerializeFMUstate(blob) for n, blob in blobs.items()}
+        b.set_state(states, K1)
+        run = b.run_to(K2)
+        b.free_state(states)
+    finally:
+        b.free()
+    assert np.array_equal(run, ref[K1:]), np.max(np.abs(run - ref[K1:]))
 
 
 @pytest.mark.parametrize("left_out", ["Imu", "Ins"])

@@ -596,6 +596,11 @@ class SpecSlave(Fmi2Slave):
     def on_initialize(self):
         """Called once in exitInitializationMode after the parameters were validated."""
 
+    def on_restore(self):
+        """Called after an FMU state of an initialized instance was restored: re-make what is
+        derived from the state (views of restored arrays). The state may come from another
+        instance (fmi2DeSerializeFMUstate), which never ran on_initialize."""
+
     @abstractmethod
     def on_step(self, t: float, h: float):
         """Advance from ``t`` to ``t + h``: read inputs from the stores, write outputs. With
@@ -766,6 +771,8 @@ class SpecSlave(Fmi2Slave):
                     self.__dict__[n] = v
             self._inputs_suspect = True
             self._set_memo = (None,)  # _initialized may have changed
+            if self._initialized:
+                self.on_restore()
         except Exception as e:
             self._to_wrapper(e, "fmi2SetFMUstate: ")
 

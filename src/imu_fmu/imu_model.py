@@ -47,11 +47,15 @@ class Imu(SpecSlave):
         self.model = imu.ImuModel(imu.errors_from_parameters(self.value), self.value("seed"))
         self._in = self.span("in_omega_ib_b_x_radps", "in_dv_z_mps")
         self._out = self.span("omega_ib_b_x_radps", "dv_z_mps")
-        # views of the store (FMU-state restores write the store in place, so they stay valid)
-        self._x, self._y = self.r[self._in], self.r[self._out]
+        self.on_restore()
         x = self.r[self._in]
         w, f = self.model.start(x[0:3], x[3:6])
         self.r[self._out] = np.concatenate((w, f, np.zeros(6)))
+
+    def on_restore(self):
+        # views of the store (restores write the store in place; this also serves an instance
+        # that gets another one's state without having been initialized itself)
+        self._x, self._y = self.r[self._in], self.r[self._out]
 
     def on_step(self, t, h):
         self.model.step_into(self._x, h, self._y)  # writes finite values or raises before writing

@@ -93,25 +93,36 @@ class Ins(SpecSlave):
         self.core = ins.InsCore(p, self.start_time)     # ValueError names the parameter
         self._in = self.span("omega_ib_b_x_radps", "alt_aid_m")
         self._out = self.span("lat_rad", "psi_free_rad")
-        self._int_idx = tuple(self.IIDX[n] for n in ("algorithm_active", "mode", "vertical_form", "status", "substeps"))
-        self._x = x = self.r[self._in]  # a view (FMU-state restores write the store in place)
+        self.on_restore()
+        x = self._x
         self.core.set_inputs0(x[0:3], x[3:6], x[12])
         self._write()
+
+    def on_restore(self):
+        self._x = self.r[self._in]  # a view of the store (see Imu.on_restore)
 
     def _write(self):
         core = self.core
         self.r[self._out] = core.outputs_array()
-        i, (ia, im, iv, ist, isub) = self.i, self._int_idx
-        i[ia], i[im], i[iv], i[ist], i[isub] = core.form, core.mode, core.vertical_form, core.status, core.substeps
+        self.i[self._INT] = (core.form, core.mode, core.vertical_form, core.status, core.substeps)
 
     def on_step(self, t, h):
         core = self.core
         try:
             core.step_packed(t, h, self._x)
-        finally:
-            self.i[self._int_idx[3]] = core.status
+        except BaseException:
+            self.i[self._INT.start + 3] = core.status   # e.g. the Euler-only singularity
+            raise
         if core.events:
             for te, what in core.pop_events():
                 self.log(f"t = {te!r} s: {what}")
         self._write()
         return True  # step_packed raises on a non-finite state or output, before _write
+
+
+# the Integer outputs, in the order _write writes them: one slice of the store
+_first = Ins.IIDX[_INT_OUTS[0][0]]
+Ins._INT = slice(_first, _first + len(_INT_OUTS))
+if [Ins.IIDX[n] for n, *_ in _INT_OUTS] != list(range(_first, _first + len(_INT_OUTS))) or \
+        [n for n, *_ in _INT_OUTS] != ["algorithm_active", "mode", "vertical_form", "status", "substeps"]:
+    raise ImportError("Ins: the Integer outputs must be declared contiguously in _write's order")

@@ -43,6 +43,7 @@ from .workspace import WorkspaceViews
 
 EULER, QUATERNION = 1, 2
 ALIGNMENT, NAVIGATION = 1, 2
+_NO_SPLIT = -math.inf  # ins_kernels.step: no alignment end inside the step
 ALGORITHMS = ("switching", "euler", "quaternion")
 
 
@@ -299,19 +300,35 @@ class InsCore(WorkspaceViews):
     def step_packed(self, t0, h_step, x):
         """:meth:`step` with the inputs as one float64 array ``x`` (ins_kernels.N_IN):
         omega_ib_b (3), f_b (3) at t0 + h_step, dtheta (3), dv (3) over the step, altitude aid."""
-        p = self.p
         t0, h_step = float(t0), float(h_step)
         if self.mode == ALIGNMENT:
-            self._set_alignment_phase(t0)
+            return self._step_aligning(t0, h_step, x)
+        # navigation (the usual step, ~1.4 million per run: kept short)
+        h_next, n, finite, lat, pitch = K.step(self.form, self.y, x, self._ws, t0, h_step, _NO_SPLIT,
+                                               *self._step_consts, self.h_try)
+        if n < 0:
+            self._step_size_failed()
+        self.h_try = h_next
+        self.t = t0 + h_step
+        self.substeps = n
+        self._out_valid = True                 # the kernel wrote the outputs at self.t
+        # Euler-Krylov form well inside its switching thresholds: nothing to switch
+        if not (self.form == EULER and abs(lat) < self._quiet_lat and abs(pitch) < self._quiet_pitch):
+            self._update_flags(lat, pitch)
+        if not finite:
+            raise FloatingPointError(f"INS state or outputs became non-finite at t = {self.t:.6f} s")
+
+    def _step_aligning(self, t0, h_step, x):
+        """A step in the alignment mode: its phases, and the switch to navigation at align_end_s
+        (inside the step if it falls there)."""
+        p = self.p
+        self._set_alignment_phase(t0)
         t1 = t0 + h_step
-        split = p.align_end_s if self.mode == ALIGNMENT and t0 < p.align_end_s < t1 - 1e-12 else -math.inf
+        split = p.align_end_s if t0 < p.align_end_s < t1 - 1e-12 else _NO_SPLIT
         h_next, n, finite, lat, pitch = K.step(self.form, self.y, x, self._ws, t0, h_step, split,
                                                *self._step_consts, self.h_try)
         if n < 0:
-            self._out_valid = False
-            _, t, h_try, e = self._fail
-            raise dopri.StepSizeError(f"step size {h_try:.3g} s below the minimum {dopri.MIN_STEP_S:g} s "
-                                      f"at t = {t:.6f} s (error ratio {e:.3g})")
+            self._step_size_failed()
         self.h_try = h_next
         if split > t0:
             self.t = split
@@ -321,11 +338,16 @@ class InsCore(WorkspaceViews):
         self._out_valid = True                 # the kernel wrote the outputs at t1
         if self.mode == ALIGNMENT and self.t >= p.align_end_s - 1e-9:
             self._enter_navigation()
-        # the usual step: Euler-Krylov form well inside its switching thresholds, nothing to switch
         if not (self.form == EULER and abs(lat) < self._quiet_lat and abs(pitch) < self._quiet_pitch):
             self._update_flags(lat, pitch)
         if not finite:
             raise FloatingPointError(f"INS state or outputs became non-finite at t = {self.t:.6f} s")
+
+    def _step_size_failed(self):
+        self._out_valid = False
+        _, t, h_try, e = self._fail
+        raise dopri.StepSizeError(f"step size {h_try:.3g} s below the minimum {dopri.MIN_STEP_S:g} s "
+                                  f"at t = {t:.6f} s (error ratio {e:.3g})")
 
     def _sync_prm(self):
         """The mode-dependent entries of the kernels' parameter vector."""

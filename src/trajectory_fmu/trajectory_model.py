@@ -16,6 +16,7 @@ from fmu_adapter import SpecSlave, Var
 from sins_core import trajectory  # imported by trajectory_slave after its bundle check
 
 _D = trajectory.TrajectoryParams()
+_W = trajectory.ROW_WIDTH
 _PARAMS = (
     ("earth_radius_m", "m", None, "radius of the spherical Earth", 1.0, None),
     ("earth_rate_radps", "rad/s", "deg/h", "Earth rotation rate U", None, None),
@@ -76,9 +77,15 @@ class Trajectory(SpecSlave):
         self._out = self.span("lat_rad", "dv_z_mps")
         self._block_k0, self._block_h = -1, 0.0
         self._block = np.empty((self.BLOCK, trajectory.ROW_WIDTH))   # refilled in place
+        self.on_restore()
         row = trajectory.truth_rows(self.track, [self.start_time], [self.start_time])[0]
         row[trajectory.ROW_POINT:] = 0.0          # no step yet: zero increments (not -0.0)
         self.r[self._out] = row
+
+    def on_restore(self):
+        # flat float64 view of the block, for the row copies (a restore into this instance writes
+        # the block in place, one into another instance brings a new block)
+        self._block_f64 = memoryview(self._block.reshape(-1))
 
     def _fill_block(self, k0, h):
         """Rows of the steps [k h, (k + 1) h], k = k0 ... k0 + BLOCK - 1, into the block; checked
@@ -90,11 +97,14 @@ class Trajectory(SpecSlave):
 
     def on_step(self, t, h):
         k = round(t / h)
-        if abs(k * h - t) <= 1e-9 * h:
-            # on the master's grid t_k = k h: serve from (or refill) the precomputed block
-            if not (self._block_h == h and self._block_k0 <= k < self._block_k0 + self.BLOCK):
-                self._fill_block(k, h)
-            self.r[self._out] = self._block[k - self._block_k0]
+        j = k - self._block_k0
+        if self._block_h == h and 0 <= j < self.BLOCK and abs(k * h - t) <= 1e-9 * h:
+            # the usual step: on the master's grid t_k = k h, inside the precomputed block
+            a = j * _W
+            self._r_f64[self._out] = self._block_f64[a:a + _W]   # a memcpy
+        elif abs(k * h - t) <= 1e-9 * h:
+            self._fill_block(k, h)
+            self.r[self._out] = self._block[0]
         else:
             self.r[self._out] = _finite(trajectory.truth_rows(self.track, [t], [t + h]), t)[0]
         return True
