@@ -20,6 +20,11 @@ Prints, and writes to ``results/bench/bench.json``:
      (the difference between the shortest and the longest run), which takes that start-up out;
   4. the same navigation computation called directly, without FMI (sins_core.simulate).
 Each measurement runs in its own process, so none inherits another's compiled code or memory.
+Each process first keeps its CPU busy for ``--warm`` seconds (2 s) before anything is timed: on
+the 2-core VMs this runs on, a core that was idle runs at about half speed for the first 0.3-1.5 s
+of load (a pure-Python loop: 19.5 ms per chunk, then 10 ms; the real FMUs in the first 120 s
+of a run: 100-136 us per step, then 45), which would otherwise inflate the short measurements
+-- the profiles, the 100 s runs -- far more than the long ones.
 """
 from __future__ import annotations
 
@@ -148,9 +153,20 @@ def child_calls(ssp: str, n: int = 20000) -> dict:
         setup.cleanup()
 
 
+WARM_S = 2.0
+
+
+def warm_cpu(seconds: float) -> None:
+    """Keep this process's core busy for ``seconds`` (see the module docstring)."""
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        pass
+
+
 def _in_child(func: str, *args) -> dict:
     code = (f"import json, sys; sys.path[:0] = [{str(SRC)!r}, {str(Path(__file__).parent)!r}]; "
-            f"import bench_master as b; print('@@' + json.dumps(b.{func}(*{args!r})))")
+            f"import bench_master as b; b.warm_cpu({WARM_S!r}); "
+            f"print('@@' + json.dumps(b.{func}(*{args!r})))")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     line = next((ln for ln in p.stdout.splitlines() if ln.startswith("@@")), None)
     if p.returncode != 0 and line is None:
@@ -180,6 +196,7 @@ def build_floor_ssp(tmp: Path) -> Path:
 
 
 def main(argv=None) -> int:
+    global WARM_S
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--full-stop", type=float, default=14000.0, help="stop time of the full run [s]")
     ap.add_argument("--short-stop", type=float, nargs="+", default=[100.0, 300.0, 1000.0],
@@ -188,9 +205,12 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=3,
                     help="alternating repetitions of the profiles and short runs (the quickest counts)")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "bench")
+    ap.add_argument("--warm", type=float, default=WARM_S,
+                    help="seconds each measuring process keeps its CPU busy before it starts timing")
     args = ap.parse_args(argv)
+    WARM_S = args.warm
     args.out.mkdir(parents=True, exist_ok=True)
-    res = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]}}
+    res = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]}, "warm_s": WARM_S}
     with tempfile.TemporaryDirectory(prefix="sins_bench_") as tmp:
         tmp = Path(tmp)
         print("building the floor FMUs ...", flush=True)
