@@ -114,6 +114,6 @@ def _finite(rows, t):
     """``rows`` if all are finite, else FloatingPointError naming the first bad output."""
     if not np.isfinite(rows).all():
         i, j = np.argwhere(~np.isfinite(rows))[0]
-        raise FloatingPointError(f"non-finite truth {_OUTS[j][0]} = {rows[i, j]!r} in the step {i} after "
+        raise FloatingPointError(f"non-finite truth {_OUTS[j][0]} = {float(rows[i, j])!r} in the step {i} after "
                                  f"t = {t!r} s")
     return rows
