@@ -9,7 +9,9 @@ Prints, and writes to ``results/bench/bench.json``:
      in a fresh process), with the resident memory sampled during the run (growth = last sample
      minus the sample at 10 % of the run);
   2. the FMI-call floor: three FMUs with the same ports whose ``do_step`` does nothing (the real
-     slave scripts with ``do_step`` replaced), stepped by the same loop, against the real ones:
+     slave scripts with ``do_step`` replaced; the floor Ins logs the real one's first event in
+     the same step, so that the master reads the event outputs in the same steps), stepped by
+     the same loop, against the real ones:
      per step in the master's profile (the first 200 s; ``--rounds`` alternating rounds, the
      quickest of each counts, all are printed) and over the whole run (the floor FMUs through
      the same ``master.run``, same length, same recording);
@@ -177,6 +179,26 @@ def _in_child(func: str, *args) -> dict:
 
 
 # ------------------------------------------------------------------ floor FMUs
+#: The floor Ins logs the real one's first event (the start of gyrocompassing, at align_level_s)
+#: in the same step, so that the master steps both the same way: it reads the Ins's event
+#: outputs every step until the Ins has logged an event, then only in steps with new messages.
+_FLOOR_INS_STEP = """
+def _floor_ins_step(self, current_time, step_size):
+    if self._floor_pending:                 # one attribute look-up per step once logged
+        t_event = self.__dict__.get("_floor_t_event")
+        if t_event is None:
+            t_event = self._floor_t_event = self.value("align_level_s")
+        if current_time < t_event <= current_time + step_size:
+            self._floor_pending = False
+            self.log(f"t = {t_event!r} s: alignment: gyrocompassing")
+    return True
+
+
+Ins._floor_pending = True
+Ins.do_step = _floor_ins_step
+"""
+
+
 def build_floor_ssp(tmp: Path) -> Path:
     """The pole-crossing SSP built from FMUs whose do_step does nothing (same ports, same
     array-backed get/set, same parameters)."""
@@ -189,7 +211,8 @@ def build_floor_ssp(tmp: Path) -> Path:
         script = tmp / "slaves" / real.name           # same module name, like the real FMU
         script.parent.mkdir(parents=True, exist_ok=True)
         script.write_text(real.read_text() + f"\n\n# FMI-call floor (bench): same ports, nothing done per step\n"
-                          f"{name}.do_step = lambda self, current_time, step_size: True\n")
+                          + (_FLOOR_INS_STEP if name == "Ins" else
+                             f"{name}.do_step = lambda self, current_time, step_size: True\n"))
         fmus[name] = build.build_fmu(script, name, tmp / "fmus", build.PACKAGES, force=True)
     ssp.build_all(root=tmp, fmus=fmus)
     return tmp / "ssp" / "pole_crossing.ssp"
