@@ -61,7 +61,12 @@ _Q_X0_E = tuple(float(x) for x in earth.Q_X0_E)
 
 
 # ------------------------------------------------------------------ right-hand sides
-@njit
+# The right-hand side is evaluated 6 times per Dormand-Prince step; numba compiles each function
+# separately and passes every array argument as seven scalars, so the calls rhs -> rhs_euler /
+# rhs_quat -> _common cost more than their arithmetic. inline="always" merges them into the
+# integrator at numba's IR level: the same operations in the same order (bit-identical results,
+# no fastmath), 1.7 us less per communication step with sensor noise (7.3 -> 5.6 us).
+@njit(inline="always")
 def _common(c, uc1, uc2, uc3, v1, v3, h, vu, u, h_aid, w_ic2, prm):
     """Shared part: relative body rate in c axes and velocity / vertical-channel derivatives.
 
@@ -105,7 +110,7 @@ def _common(c, uc1, uc2, uc3, v1, v3, h, vu, u, h_aid, w_ic2, prm):
     return w1, w2, w3, dv1, dv3, dh, dvu, wic1, wic3
 
 
-@njit
+@njit(inline="always")
 def rhs_euler(y, u, h_aid, prm, out):
     """Euler-Krylov form, state [psi_c, theta, gamma, phi, lam, kappa, v1, v3, h, v_up]: eqs. 1, 2, 4."""
     psi, th, ga, phi, kap, v1, v3, h, vu = y[0], y[1], y[2], y[3], y[5], y[6], y[7], y[8], y[9]
@@ -142,7 +147,7 @@ def rhs_euler(y, u, h_aid, prm, out):
     out[5], out[6], out[7], out[8], out[9] = dkap, dv1, dv3, dh, dvu
 
 
-@njit
+@njit(inline="always")
 def rhs_quat(y, u, h_aid, prm, out):
     """Quaternion form, state [v0..v3 (q_bc), e0..e3 (q_cX), v1, v3, h, v_up]: eqs. 3, 4."""
     q0, q1, q2, q3, e0, e1, e2, e3 = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]
@@ -193,7 +198,7 @@ def rhs_quat(y, u, h_aid, prm, out):
     out[8], out[9], out[10], out[11] = dv1, dv3, dh, dvu
 
 
-@njit
+@njit(inline="always")
 def rhs(form, t, y, tp0, inv_h, coef, ch, prm, u, out):
     """Right-hand side at time t with the inputs from the step's polynomials (s = (t - tp0) / H)."""
     s = (t - tp0) * inv_h

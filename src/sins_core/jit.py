@@ -60,8 +60,11 @@ if ENABLED:
     _install_content_locator()
 
 
-def njit(fn):
-    """``numba.njit(cache=True)`` when compilation is enabled, else ``fn`` itself."""
+def njit(fn=None, **options):
+    """``numba.njit(cache=True, **options)`` when compilation is enabled, else ``fn`` itself;
+    as ``@njit`` or ``@njit(inline="always")``."""
+    if fn is None:
+        return lambda f: njit(f, **options)
     if not ENABLED:
         return fn
-    return numba.njit(cache=True)(fn)
+    return numba.njit(cache=True, **options)(fn)
