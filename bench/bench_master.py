@@ -26,7 +26,10 @@ Each process first keeps its CPU busy for ``--warm`` seconds (2 s) before anythi
 the 2-core VMs this runs on, a core that was idle runs at about half speed for the first 0.3-1.5 s
 of load (a pure-Python loop: 19.5 ms per chunk, then 10 ms; the real FMUs in the first 120 s
 of a run: 100-136 us per step, then 45), which would otherwise inflate the short measurements
--- the profiles, the 100 s runs -- far more than the long ones.
+-- the profiles, the 100 s runs -- far more than the long ones. Later, episodes of half speed
+lasting seconds come and go at random (the same loop: 10-11 ms, in such an episode 15-21 ms), so
+the full run and its floor run ``--full-rounds`` times (2), alternating, and the quickest of each
+counts, like the profiles and short runs: noise on a shared machine only ever adds time.
 """
 from __future__ import annotations
 
@@ -225,6 +228,8 @@ def main(argv=None) -> int:
     ap.add_argument("--short-stop", type=float, nargs="+", default=[100.0, 300.0, 1000.0],
                     help="stop time(s) of the simulate_ssp comparison [s] (its cost per step grows with the run)")
     ap.add_argument("--profile-steps", type=int, default=20000)
+    ap.add_argument("--full-rounds", type=int, default=2,
+                    help="alternating repetitions of the full run and its floor (the quickest of each counts)")
     ap.add_argument("--rounds", type=int, default=3,
                     help="alternating repetitions of the profiles and short runs (the quickest counts)")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "bench")
@@ -259,10 +264,17 @@ def main(argv=None) -> int:
                                                    "ours": [x["wall_s"] for x in ours]}})
         print("the direct computation ...", flush=True)
         res["direct"] = _in_child("child_direct", min(args.full_stop, 2000.0))
-        print(f"the full pole crossing ({args.full_stop:g} s) ...", flush=True)
-        res["full"] = _in_child("child_full", args.full_stop, str(tmp / "full"))
-        print("the floor FMUs over the same full run ...", flush=True)
-        res["full_floor"] = _in_child("child_full", args.full_stop, str(tmp / "full_floor"), str(floor_ssp))
+        full, full_floor = [], []
+        for i in range(args.full_rounds):
+            print(f"the full pole crossing ({args.full_stop:g} s) and the floor FMUs over the same run, "
+                  f"round {i + 1} of {args.full_rounds} ...", flush=True)
+            full.append(_in_child("child_full", args.full_stop, str(tmp / f"full{i}")))
+            full_floor.append(_in_child("child_full", args.full_stop, str(tmp / f"full_floor{i}"), str(floor_ssp)))
+        res["full_rounds_wall_s"] = {"real": [r["wall_s"] for r in full], "floor": [r["wall_s"] for r in full_floor]}
+        res["full"] = min(full, key=lambda x: x["wall_s"])
+        res["full_floor"] = min(full_floor, key=lambda x: x["wall_s"])
+        finals = {json.dumps(r.get("final"), sort_keys=True) for r in full}
+        res["full"]["same_final_in_every_round"] = len(finals) == 1
     real, floor = res["profile_real"]["total_us"], res["profile_floor"]["total_us"]
     for c in res["short"]:
         c["ratio"] = c["simulate_ssp"]["wall_s"] / c["ours"]["wall_s"]
@@ -280,7 +292,11 @@ def main(argv=None) -> int:
     (args.out / "bench.json").write_text(json.dumps(res, indent=1))
     f, r = res["full"], res["ratios"]
     print("\n| measurement | value | target |\n|---|---|---|")
-    print(f"| full pole crossing, {f['steps']} steps | {f['wall_s']:.1f} s wall ({f['us_per_step']:.1f} us/step) | <= 60 s |")
+    rounds = ", ".join(f"{a:.1f}/{b:.1f}" for a, b in zip(res["full_rounds_wall_s"]["real"],
+                                                          res["full_rounds_wall_s"]["floor"]))
+    print(f"| full pole crossing, {f['steps']} steps (quickest round) | {f['wall_s']:.1f} s wall "
+          f"({f['us_per_step']:.1f} us/step) | <= 60 s |")
+    print(f"| full-run rounds, real/floor wall s | {rounds} | |")
     print(f"| peak memory of that run | {f['peak_rss_mb']:.0f} MB; growth after 10 %: {f['rss_growth_mb']:+.1f} MB | < 500 MB, no growth |")
     pr = ", ".join(f"{r['total_us']:.1f}/{f['total_us']:.1f}" for r, f in res["profile_rounds"])
     print(f"| profile rounds, real/floor us per step | {pr} | |")
