@@ -9,6 +9,11 @@ workers have imported everything first (``batch.warm_up``): the time is from the
 task to the last written run folder (``batch.execute``). Prints runs/s for 1 and 2 workers side by
 side and the ratio; ``--require R`` exits 1 if the ratio is below R. The final errors of the two
 batches are checked to be identical. Meaningful only on an otherwise idle machine with >= 2 cores.
+
+It also prints the machine's own ceiling for the ratio: a pure-Python loop timed alone and as two
+copies in two processes at once (after 1.5 s of warm-up each), throughput 2 x alone / slower of
+the two, the quickest of 3 rounds of each. On the VM of 2026-12-17 that ceiling measured 1.8-1.9x
+(two busy vCPUs slow each other down): no batch can reach 2x there, whatever the scheduler does.
 """
 from __future__ import annotations
 
@@ -40,6 +45,29 @@ def measure(ssp, seeds, runner, stop_time, workers, out) -> dict:
             "finals": finals}
 
 
+def _loop_timed(_=None) -> float:
+    end = time.perf_counter() + 1.5                 # the VM runs an idle core slower at first
+    while time.perf_counter() < end:
+        pass
+    t = time.perf_counter()
+    acc = 0
+    for i in range(3_000_000):
+        acc += i * i
+    return time.perf_counter() - t
+
+
+def machine_ceiling(rounds: int = 3) -> float:
+    """Throughput of two CPU-bound processes at once over one alone (see the module docstring)."""
+    import multiprocessing as mp
+
+    alone, both = [], []
+    with mp.get_context("spawn").Pool(2) as pool:
+        for _ in range(rounds):
+            alone.append(pool.map(_loop_timed, [0], chunksize=1)[0])
+            both.append(max(pool.map(_loop_timed, [0, 1], chunksize=1)))
+    return 2 * min(alone) / min(both)     # quickest of each: noise only adds time
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--ssp", type=Path, default=ROOT / "ssp" / "loop.ssp")
@@ -52,6 +80,8 @@ def main(argv=None) -> int:
     seeds = list(range(1, args.seeds + 1))
     print(f"bench_batch: {args.ssp.name}, runner {args.runner}, {len(seeds)} runs of {args.stop_time:g} s each, "
           f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}", flush=True)
+    ceiling = machine_ceiling()
+    print(f"machine ceiling: two CPU-bound processes at once give {ceiling:.2f}x the throughput of one", flush=True)
     tmp = Path(tempfile.mkdtemp(prefix="bench_batch_"))
     try:
         res = {n: measure(args.ssp, seeds, args.runner, args.stop_time, n, tmp / f"w{n}") for n in (1, 2)}
@@ -66,8 +96,9 @@ def main(argv=None) -> int:
     print(f"throughput ratio 2 workers / 1 worker: {ratio:.2f}x"
           + (f" (required >= {args.require:g}: {'ok' if ratio >= args.require else 'NOT MET'})" if args.require else ""))
     print(f"final errors identical for 1 and 2 workers: {same}")
+    print(f"batch ratio / machine ceiling: {ratio:.2f} / {ceiling:.2f} = {ratio / ceiling:.2f}")
     if args.json:
-        args.json.write_text(json.dumps({"ratio": ratio, "identical": same, "config": vars(args) | {"ssp": str(args.ssp),
+        args.json.write_text(json.dumps({"ratio": ratio, "machine_ceiling": ceiling, "identical": same, "config": vars(args) | {"ssp": str(args.ssp),
                                          "json": None}, **{f"workers_{n}": {k: v for k, v in r.items() if k != "finals"}
                                                            for n, r in res.items()}}, indent=2, default=str) + "\n")
     if not same or one["ok"] != len(seeds) or two["ok"] != len(seeds):
