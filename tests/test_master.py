@@ -1,5 +1,6 @@
 """Co-simulation master: parameter order and errors, Gauss-Seidel timing, events, results."""
 
+import ctypes
 import json
 import math
 
@@ -390,6 +391,34 @@ def test_a_destination_fed_by_two_sources_is_set_once_per_step(pole):
                     src = instances[c.start_element].fmu.getReal([v[c.start_element][c.start_connector].valueReference])
                     assert got[c.end_connector] == src[0], c.end_connector
             assert len(got) == 13
+    finally:
+        for inst in instances.values():
+            inst.free()
+        setup.cleanup()
+
+
+@pytest.mark.parametrize("tool, keeps_gil", [("PythonFMU 0.7.0", True), ("OpenModelica Compiler v1.22", False),
+                                             ("", False), (None, False)])
+def test_only_pythonfmu_calls_keep_the_gil(tool, keeps_gil):
+    """A PythonFMU runs its slave in this interpreter (it takes the GIL at once): its per-step calls
+    keep the GIL (ctypes.PYFUNCTYPE); any other FMU's calls release it (CFUNCTYPE)."""
+    md = type("MD", (), {"generationTool": tool})()
+    assert master._runs_python(md) is keeps_gil
+    flags = {f: master._PROTOTYPES[keeps_gil][f]._flags_ for f in ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal")}
+    assert all(bool(fl & ctypes._FUNCFLAG_PYTHONAPI) is keeps_gil for fl in flags.values())
+
+
+def test_our_fmus_are_stepped_with_the_gil_kept(pole):
+    from sins_fmu import fmulog
+
+    setup = master.prepare(pole, output_interval_s=1.0)
+    instances = {}
+    try:
+        with fmulog.collecting():
+            plan = master._initialize(setup, instances)
+            for name, do_step, _, transfers, merged in plan:
+                calls = [do_step] + [t[0] for t in transfers] + [m[0] for m in merged]
+                assert all(f._flags_ & ctypes._FUNCFLAG_PYTHONAPI for f in calls), name
     finally:
         for inst in instances.values():
             inst.free()
