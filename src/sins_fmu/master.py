@@ -655,8 +655,7 @@ def _step_loop(plan, t0: float, h: float, k0: int, k1: int, ev, detector, log=No
     stamped at most one output interval late."""
     from fmpy.fmi1 import FMICallException
 
-    steps = plan.steps(t0, h) if isinstance(plan, Plan) else \
-        stepper.compile_steps(plan, t0, h, fmulog.COUNT, _FmuCallFailed)
+    steps = plan.steps(t0, h)
     if detector is None:
         steps(k0, k1, False, 0)
         return

@@ -38,21 +38,21 @@ def compile_steps(plan, t0: float, h: float, count, failed):
         consts[name] = value
         return name
 
+    def get_set_args(c_, vrs_, n_, buf_) -> str:
+        return f"{const(c_, 'c')}, {const(vrs_, 'v')}, {n_}, {const(buf_, 'b')}"
+
     body: list = []
     ind = " " * 12
     for name, do_step, c, transfers, merged in plan:
         for set_, c0, vrs0, m0, buf0, copies, set_name in merged:
             for dst, src, nbytes in copies:
                 body.append(f"{ind}memmove({dst}, {src}, {nbytes})")
-            args = f"{const(c0, 'c')}, {const(vrs0, 'v')}, {m0}, {const(buf0, 'b')}"
-            _call(body, const(set_, "f"), args, set_name, name, ind)
+            _call(body, const(set_, "f"), get_set_args(c0, vrs0, m0, buf0), set_name, name, ind)
         _call(body, const(do_step, "f"), f"{const(c, 'c')}, t, h, 1", "fmi2DoStep", name, ind)
         for get, c1, vrs, n, buf, sets, get_name, _ in transfers:
-            _call(body, const(get, "f"), f"{const(c1, 'c')}, {const(vrs, 'v')}, {n}, {const(buf, 'b')}",
-                  get_name, name, ind)
+            _call(body, const(get, "f"), get_set_args(c1, vrs, n, buf), get_name, name, ind)
             for set_, c2, vrs2, m, view, dest, set_name in sets:
-                _call(body, const(set_, "f"), f"{const(c2, 'c')}, {const(vrs2, 'v')}, {m}, {const(view, 'b')}",
-                      set_name, dest, ind)
+                _call(body, const(set_, "f"), get_set_args(c2, vrs2, m, view), set_name, dest, ind)
     names = list(consts)
     src = [f"def make({', '.join(names)}):",
            "    def steps(k0, k1, watch, seen):",
