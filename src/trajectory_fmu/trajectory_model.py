@@ -76,7 +76,7 @@ class Trajectory(SpecSlave):
         self.track = trajectory.Track(trajectory.TrajectoryParams(**values))  # ValueError names the parameter
         self._out = self.span("lat_rad", "dv_z_mps")
         self._block_k0, self._block_h = -1, 0.0
-        self._block = np.empty((self.BLOCK, trajectory.ROW_WIDTH))   # refilled in place
+        self._block = np.empty((self.BLOCK, _W))   # refilled in place
         self.on_restore()
         row = trajectory.truth_rows(self.track, [self.start_time], [self.start_time])[0]
         row[trajectory.ROW_POINT:] = 0.0          # no step yet: zero increments (not -0.0)
@@ -97,16 +97,15 @@ class Trajectory(SpecSlave):
 
     def on_step(self, t, h):
         k = round(t / h)
-        j = k - self._block_k0
-        if self._block_h == h and 0 <= j < self.BLOCK and abs(k * h - t) <= 1e-9 * h:
-            # the usual step: on the master's grid t_k = k h, inside the precomputed block
-            a = j * _W
-            self._r_f64[self._out] = self._block_f64[a:a + _W]   # a memcpy
-        elif abs(k * h - t) <= 1e-9 * h:
-            self._fill_block(k, h)
-            self.r[self._out] = self._block[0]
-        else:
+        if abs(k * h - t) > 1e-9 * h:            # off the master's grid t_k = k h: this step alone
             self.r[self._out] = _finite(trajectory.truth_rows(self.track, [t], [t + h]), t)[0]
+            return True
+        j = k - self._block_k0
+        if not (self._block_h == h and 0 <= j < self.BLOCK):
+            self._fill_block(k, h)
+            j = 0
+        a = j * _W
+        self._r_f64[self._out] = self._block_f64[a:a + _W]   # a memcpy from the block
         return True
 
 
