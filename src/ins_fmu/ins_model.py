@@ -9,7 +9,6 @@ after the bundle check (see fmu_adapter.base.reexecuted_by_pythonfmu).
 """
 import math
 
-
 from fmu_adapter import SpecSlave, Var
 from sins_core import ins  # imported by ins_slave after its bundle check
 

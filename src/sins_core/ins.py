@@ -301,30 +301,7 @@ class InsCore(WorkspaceViews):
         """:meth:`step` with the inputs as one float64 array ``x`` (ins_kernels.N_IN):
         omega_ib_b (3), f_b (3) at t0 + h_step, dtheta (3), dv (3) over the step, altitude aid."""
         t0, h_step = float(t0), float(h_step)
-        if self.mode == ALIGNMENT:
-            return self._step_aligning(t0, h_step, x)
-        # navigation (the usual step, ~1.4 million per run: kept short)
-        h_next, n, finite, lat, pitch = K.step(self.form, self.y, x, self._ws, t0, h_step, _NO_SPLIT,
-                                               *self._step_consts, self.h_try)
-        if n < 0:
-            self._step_size_failed()
-        self.h_try = h_next
-        self.t = t0 + h_step
-        self.substeps = n
-        self._out_valid = True                 # the kernel wrote the outputs at self.t
-        # Euler-Krylov form well inside its switching thresholds: nothing to switch
-        if not (self.form == EULER and abs(lat) < self._quiet_lat and abs(pitch) < self._quiet_pitch):
-            self._update_flags(lat, pitch)
-        if not finite:
-            raise FloatingPointError(f"INS state or outputs became non-finite at t = {self.t:.6f} s")
-
-    def _step_aligning(self, t0, h_step, x):
-        """A step in the alignment mode: its phases, and the switch to navigation at align_end_s
-        (inside the step if it falls there)."""
-        p = self.p
-        self._set_alignment_phase(t0)
-        t1 = t0 + h_step
-        split = p.align_end_s if t0 < p.align_end_s < t1 - 1e-12 else _NO_SPLIT
+        split = self._alignment_split(t0, h_step) if self.mode == ALIGNMENT else _NO_SPLIT
         h_next, n, finite, lat, pitch = K.step(self.form, self.y, x, self._ws, t0, h_step, split,
                                                *self._step_consts, self.h_try)
         if n < 0:
@@ -333,15 +310,23 @@ class InsCore(WorkspaceViews):
         if split > t0:
             self.t = split
             self._enter_navigation()
-        self.t = t1
+        self.t = t0 + h_step
         self.substeps = n
-        self._out_valid = True                 # the kernel wrote the outputs at t1
-        if self.mode == ALIGNMENT and self.t >= p.align_end_s - 1e-9:
+        self._out_valid = True                 # the kernel wrote the outputs at self.t
+        if self.mode == ALIGNMENT and self.t >= self.p.align_end_s - 1e-9:
             self._enter_navigation()
+        # the usual step: Euler-Krylov form well inside its switching thresholds, nothing to switch
         if not (self.form == EULER and abs(lat) < self._quiet_lat and abs(pitch) < self._quiet_pitch):
             self._update_flags(lat, pitch)
         if not finite:
             raise FloatingPointError(f"INS state or outputs became non-finite at t = {self.t:.6f} s")
+
+    def _alignment_split(self, t0, h_step):
+        """In the alignment mode, before a step: set the phase, and return align_end_s if the
+        alignment ends inside the step (the kernel switches to navigation there), else _NO_SPLIT."""
+        p = self.p
+        self._set_alignment_phase(t0)
+        return p.align_end_s if t0 < p.align_end_s < t0 + h_step - 1e-12 else _NO_SPLIT
 
     def _step_size_failed(self):
         self._out_valid = False
