@@ -1,12 +1,16 @@
 """Inputs of the fuzz harness: valid files of every format the readers and parsers take, the
 mutations applied to them, and the check of a reader's result (finite values or its own error).
-Shared by tests/fuzz/test_fuzz.py, tests/fuzz/test_fuzz_cases.py and tests/fuzz/fuzz_cli.py."""
+Shared by tests/fuzz/test_fuzz.py, tests/fuzz/test_fuzz_cases*.py and tests/fuzz/fuzz_cli.py;
+the hand-made zip archives (``raw_zip``, ``deflate``, ``zero_deflate``) of the zip-bomb cases."""
 
 from __future__ import annotations
 
 import io
 import os
+import struct
 import zipfile
+import zlib
+from pathlib import Path
 
 import numpy as np
 from hypothesis import HealthCheck, settings
@@ -192,3 +196,39 @@ def valid_ssm_bytes() -> bytes:
   </ssm:MappingEntry>
 </ssm:ParameterMapping>
 """.encode()
+
+
+def raw_zip(path, members):
+    """A zip written by hand: ``members`` = [(name, raw deflate data, crc, size)] (method 8)."""
+    out, central = io.BytesIO(), []
+    for name, data, crc, size in members:
+        off = out.tell()
+        n = name.encode()
+        out.write(struct.pack("<IHHHHHIIIHH", 0x04034B50, 20, 0, 8, 0, 0x21, crc, len(data), size, len(n), 0))
+        out.write(n + data)
+        central.append(struct.pack("<IHHHHHHIIIHHHHHII", 0x02014B50, 20, 20, 0, 8, 0, 0x21, crc, len(data),
+                                   size, len(n), 0, 0, 0, 0, 0o644 << 16, off) + n)
+    start = out.tell()
+    out.write(b"".join(central))
+    out.write(struct.pack("<IHHHHIIH", 0x06054B50, 0, 0, len(members), len(members), out.tell() - start,
+                          start, 0))
+    Path(path).write_bytes(out.getvalue())
+
+
+def deflate(data: bytes) -> tuple:
+    c = zlib.compressobj(9, zlib.DEFLATED, -15)
+    return c.compress(data) + c.flush(), zlib.crc32(data), len(data)
+
+
+def zero_deflate(prefix: bytes, chunks: int, chunk: int = 1 << 24) -> tuple:
+    """``(raw deflate data, crc, size)`` of ``prefix`` + ``chunks`` x ``chunk`` zero bytes, made
+    without compressing them all: after a full flush every block of zeros compresses alike."""
+    zeros = bytes(chunk)
+    c = zlib.compressobj(9, zlib.DEFLATED, -15)
+    head = c.compress(prefix) + c.flush(zlib.Z_FULL_FLUSH)
+    c = zlib.compressobj(9, zlib.DEFLATED, -15)
+    block = c.compress(zeros) + c.flush(zlib.Z_FULL_FLUSH)
+    crc = zlib.crc32(prefix)
+    for _ in range(chunks):
+        crc = zlib.crc32(zeros, crc)
+    return head + block * chunks + zlib.compressobj(9, zlib.DEFLATED, -15).flush(), crc, len(prefix) + chunks * chunk

@@ -9,8 +9,10 @@ no other exception, no NaN. ``make test`` runs a small budget (``SINS_FUZZ_EXAMP
 
 from __future__ import annotations
 
+import ast
 import math
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -262,6 +264,19 @@ def test_fuzz_units(unit, target, value):
         assert unit in str(e)
         return
     assert math.isfinite(x)
+
+
+def test_no_fuzz_module_imports_a_test_module():
+    """Shared helpers live in fuzz_inputs.py: importing a test module runs (and collects) its
+    tests twice and ties one file's fixed cases to another's private names."""
+    here = Path(__file__).parent
+    found = []
+    for path in sorted(here.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            found += [f"{path.name}: {n}" for n in names if n.split(".")[0].startswith("test_")]
+    assert found == []
 
 
 if __name__ == "__main__":  # pragma: no cover

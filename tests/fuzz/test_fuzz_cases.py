@@ -8,7 +8,6 @@ what is wrong (exit code 2 at the CLI), never a library's exception, a NaN or an
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import os
@@ -18,12 +17,11 @@ import subprocess
 import sys
 import time
 import zipfile
-import zlib
 from pathlib import Path
 
 import numpy as np
 import pytest
-from fuzz_inputs import N, valid_csv, valid_mat, valid_npz, valid_psins, valid_ssv
+from fuzz_inputs import N, deflate, raw_zip, valid_csv, valid_mat, valid_npz, valid_psins, valid_ssv, zero_deflate
 
 from repo_paths import SRC
 from sins_core import records
@@ -165,51 +163,15 @@ def test_npy_header_declaring_more_than_the_member_holds(tmp_path, shape):
     _raises(_zip(tmp_path / "big.npz", members), "'rate.npy'")
 
 
-def _raw_zip(path, members):
-    """A zip written by hand: ``members`` = [(name, raw deflate data, crc, size)] (method 8)."""
-    out, central = io.BytesIO(), []
-    for name, data, crc, size in members:
-        off = out.tell()
-        n = name.encode()
-        out.write(struct.pack("<IHHHHHIIIHH", 0x04034B50, 20, 0, 8, 0, 0x21, crc, len(data), size, len(n), 0))
-        out.write(n + data)
-        central.append(struct.pack("<IHHHHHHIIIHHHHHII", 0x02014B50, 20, 20, 0, 8, 0, 0x21, crc, len(data),
-                                   size, len(n), 0, 0, 0, 0, 0o644 << 16, off) + n)
-    start = out.tell()
-    out.write(b"".join(central))
-    out.write(struct.pack("<IHHHHIIH", 0x06054B50, 0, 0, len(members), len(members), out.tell() - start,
-                          start, 0))
-    Path(path).write_bytes(out.getvalue())
-
-
-def _deflate(data: bytes) -> tuple:
-    c = zlib.compressobj(9, zlib.DEFLATED, -15)
-    return c.compress(data) + c.flush(), zlib.crc32(data), len(data)
-
-
-def _zero_deflate(prefix: bytes, chunks: int, chunk: int = 1 << 24) -> tuple:
-    """``(raw deflate data, crc, size)`` of ``prefix`` + ``chunks`` x ``chunk`` zero bytes, made
-    without compressing them all: after a full flush every block of zeros compresses alike."""
-    zeros = bytes(chunk)
-    c = zlib.compressobj(9, zlib.DEFLATED, -15)
-    head = c.compress(prefix) + c.flush(zlib.Z_FULL_FLUSH)
-    c = zlib.compressobj(9, zlib.DEFLATED, -15)
-    block = c.compress(zeros) + c.flush(zlib.Z_FULL_FLUSH)
-    crc = zlib.crc32(prefix)
-    for _ in range(chunks):
-        crc = zlib.crc32(zeros, crc)
-    return head + block * chunks + zlib.compressobj(9, zlib.DEFLATED, -15).flush(), crc, len(prefix) + chunks * chunk
-
-
 def test_npz_bomb_refused_before_allocating(tmp_path):
     """A 256 MiB member in ~250 kB: refused by its compression ratio before it is read."""
     good = valid_npz(tmp_path / "ok.npz")
     with zipfile.ZipFile(good) as z:
-        members = [(n, *_deflate(z.read(n))) for n in z.namelist() if n != "rate.npy"]
+        members = [(n, *deflate(z.read(n))) for n in z.namelist() if n != "rate.npy"]
     rows = (256 << 20) // 48
     head = _npy_header((rows, 6))
     path = tmp_path / "bomb.npz"
-    _raw_zip(path, members + [("rate.npy", *_zero_deflate(head, 16))])
+    raw_zip(path, members + [("rate.npy", *zero_deflate(head, 16))])
     assert path.stat().st_size < (256 << 20) / MAX_RATIO
     with zipfile.ZipFile(path) as z:  # an honest archive: zipfile lists it
         assert z.getinfo("rate.npy").file_size == len(head) + (256 << 20)
@@ -314,8 +276,8 @@ def test_ssp_encrypted_member(tmp_path):
 def test_ssp_one_gib_zip_bomb_refused_before_extraction(tmp_path):
     """1 GiB of zeros in ~1 MB, beside a valid SSD that never uses it: refused before anything
     is decompressed (the deflate stream is made once per 16 MiB block: no 1 GiB compression)."""
-    _raw_zip(tmp_path / "bomb.ssp", [("SystemStructure.ssd", *_deflate(_ssd_bytes(()))),
-                                     ("resources/bomb.bin", *_zero_deflate(b"", 64))])
+    raw_zip(tmp_path / "bomb.ssp", [("SystemStructure.ssd", *deflate(_ssd_bytes(()))),
+                                     ("resources/bomb.bin", *zero_deflate(b"", 64))])
     assert (tmp_path / "bomb.ssp").stat().st_size < 2 << 20
     with zipfile.ZipFile(tmp_path / "bomb.ssp") as z:  # an honest archive: zipfile lists it
         assert z.getinfo("resources/bomb.bin").file_size == 1 << 30

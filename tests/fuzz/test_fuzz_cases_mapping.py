@@ -13,8 +13,7 @@ import time
 import zipfile
 
 import pytest
-from fuzz_inputs import valid_ssm_bytes
-from test_fuzz_cases import _deflate, _raw_zip, _zero_deflate
+from fuzz_inputs import deflate, raw_zip, valid_ssm_bytes, zero_deflate
 
 from sins_fmu.exceptions import SspError
 from sins_fmu.ssp import Parameter, extract_ssp, read_system_structure
@@ -141,8 +140,8 @@ def test_the_ssm_member_is_extracted_under_the_same_limits(tmp_path):
         "SystemStructure.ssd", "resources/Imu.fmu", "resources/m.ssm", "resources/p.ssv"]
     # the referenced SSM a 1 GiB zip bomb (~1 MB): refused before it is decompressed
     bomb = tmp_path / "bomb.ssp"
-    _raw_zip(bomb, [("SystemStructure.ssd", *_deflate(ssd)), ("resources/Imu.fmu", *_deflate(b"fmu")),
-                    ("resources/p.ssv", *_deflate(SSV.encode())), ("resources/m.ssm", *_zero_deflate(b"<", 64))])
+    raw_zip(bomb, [("SystemStructure.ssd", *deflate(ssd)), ("resources/Imu.fmu", *deflate(b"fmu")),
+                    ("resources/p.ssv", *deflate(SSV.encode())), ("resources/m.ssm", *zero_deflate(b"<", 64))])
     t = time.perf_counter()
     with pytest.raises(SspError, match=r"bomb.ssp: member 'resources/m.ssm' (declares|expands)"):
         extract_ssp(bomb, dest=tmp_path / "y")
