@@ -63,9 +63,15 @@ def parse_number(text: str) -> float:
 def zip_problem(infos, max_member: int = MAX_MEMBER_BYTES, max_total: int = MAX_TOTAL_BYTES,
                 max_ratio: float = MAX_RATIO) -> str | None:
     """What is wrong with the declared members of a zip (None: nothing): encryption, a member or
-    a total over the size limits, a compression ratio over ``max_ratio`` (a zip bomb)."""
+    a total over the size limits, a compression ratio over ``max_ratio`` (a zip bomb), a name
+    that appears twice (zip readers disagree on which copy counts: Python's the last, others the first)."""
     total = 0
+    seen = set()
     for info in infos:
+        name = info.filename.rstrip("/")
+        if name in seen:
+            return f"member {info.filename!r} appears twice"
+        seen.add(name)
         if info.flag_bits & 0x1:
             return f"member {info.filename!r} is encrypted"
         if info.file_size > max_member:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import shutil
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -71,9 +71,31 @@ def _positive(value, what: str) -> float:
     return x
 
 
+#: the most steps one run may take (a sanity bound: 1e9 steps of the kit's 0.01 s are 116 days,
+#: about 12 h of computing through the FMUs); more is refused before anything runs
+MAX_STEPS = 10**9
+
+
 def _whole(ratio: float) -> int | None:
+    if not math.isfinite(ratio):
+        return None
     n = round(ratio)
     return n if n >= 1 and abs(ratio - n) <= 1e-9 * max(1.0, abs(ratio)) else None
+
+
+def step_count(t0: float, stop: float, h: float, stop_what: str = "--stop-time",
+               step_what: str = "--step") -> int:
+    """The number of steps of ``h`` from ``t0`` to ``stop``; InputError naming the options if it
+    is not a whole number or over :data:`MAX_STEPS` (refused before anything is allocated)."""
+    ratio = (stop - t0) / h
+    if not ratio <= MAX_STEPS:
+        raise InputError(f"{stop_what} = {stop!r} with {step_what} = {h!r} s from {t0!r} s: "
+                         f"{ratio:.3g} steps, over the limit of {MAX_STEPS:.0e}")
+    n_steps = _whole(ratio)
+    if n_steps is None:
+        raise InputError(f"{stop_what} = {stop!r}: not a whole number of steps of {h!r} s "
+                         f"from {t0!r} s")
+    return n_steps
 
 
 def dependency_order(names: Sequence[str], connections) -> list[str]:
@@ -109,6 +131,34 @@ def _default_record(components: dict, record_components: Sequence[str]) -> list:
     return rec
 
 
+def _archive_files(ssp_path: Path, workdir: Path, assignments: list) -> list:
+    """Extract the archive members that String parameters name (ImuPlayback.file =
+    resources/<record>) and give the FMU a path parameter's member as its extracted file.
+
+    A path parameter bound inside the SSP (its SSD or a bound SSV: untrusted) must name a file
+    member of the archive, else SspError: an SSP never makes the kit read a host file. A path
+    given on the command line (--ssv, --set) may name any file; it means the archive's member
+    only where no such file exists relative to the working folder (the FMU's own lookup order).
+    """
+    named = [a.value for a in assignments if a.type == "String" and a.value]
+    members = extract_named(ssp_path, workdir, named)
+    effective = set(map(id, params_mod.effective(assignments).values()))
+    out = []
+    for a in assignments:
+        if a.type == "String" and a.value and params_mod.is_path_parameter(a.name, a.type):
+            member = members.get(a.value)
+            # a value a later --ssv or --set replaces never reaches the FMU's reading
+            if a.from_archive and member is None and id(a) in effective:
+                shown = str(a.value) if len(str(a.value)) <= 80 else str(a.value)[:80] + "..."
+                raise SspError(f"{a.origin}: {a.full_name} = {shown!r}: a path bound inside the SSP "
+                               f"must name a file of the archive {ssp_path.name}; give a file outside "
+                               f"it on the command line (--set {a.full_name}=PATH or --ssv)")
+            if member is not None and (a.from_archive or not Path(a.value).exists()):
+                a = replace(a, fmu_value=str(member))
+        out.append(a)
+    return out
+
+
 def prepare(ssp_path, ssv: Iterable = (), sets: Iterable[str] = (), stop_time=None,
             step_s=None, output_interval_s=1.0, record: Iterable[str] | None = None,
             require_stop: bool = True, record_components: Sequence[str] = ()) -> Setup:
@@ -126,10 +176,11 @@ def prepare(ssp_path, ssv: Iterable = (), sets: Iterable[str] = (), stop_time=No
     try:
         structure = read_system_structure(workdir / SSD_FILE)
         comps = {}
-        for name, comp in structure.components.items():
+        for index, (name, comp) in enumerate(structure.components.items()):
             fmu_path = workdir / comp.source
-            unzipdir = workdir / "_fmus" / name
-            extract_zip_safely(fmu_path, unzipdir)
+            # the folder is named by its index, never by the SSP's text
+            unzipdir = workdir / "_fmus" / str(index)
+            extract_zip_safely(fmu_path, unzipdir, root=workdir)
 
             try:
                 md = read_model_description(str(fmu_path), validate=False)
@@ -173,11 +224,15 @@ def prepare(ssp_path, ssv: Iterable = (), sets: Iterable[str] = (), stop_time=No
                 raise InputError(f"--ssv {f}: no such file")
             assignments += params_mod.from_ssv_file(f, variables, fmu_units)
         assignments += params_mod.from_sets(sets, variables)
-        # a String parameter may name a member of the archive (ImuPlayback.file = resources/<record>)
-        extract_named(ssp_path, workdir, [a.value for a in assignments if a.type == "String" and a.value])
+        assignments = _archive_files(ssp_path, workdir, assignments)
 
-        h = _positive(step_s if step_s is not None else (structure.step_size or DEFAULT_STEP_S),
-                      "step size" if step_s is None else "--step")
+        if step_s is not None:
+            h, step_what = _positive(step_s, "--step"), "--step"
+        elif structure.step_size is not None:  # 0 is refused, not taken as "unset"
+            step_what = f"{ssp_path}: baseStepSize"
+            h = _positive(structure.step_size, step_what)
+        else:
+            h, step_what = DEFAULT_STEP_S, "the default step"
         if stop_time is None and structure.stop_time is None and not require_stop:
             stop_time = float(structure.start_time or 0.0) + h
         if stop_time is None:
@@ -192,10 +247,7 @@ def prepare(ssp_path, ssv: Iterable = (), sets: Iterable[str] = (), stop_time=No
         t0 = float(structure.start_time or 0.0)
         if not stop > t0:
             raise InputError(f"{stop_what} = {stop!r}: must be after the start time {t0!r}")
-        n_steps = _whole((stop - t0) / h)
-        if n_steps is None:
-            raise InputError(f"{stop_what} = {stop!r}: not a whole number of steps of {h!r} s "
-                             f"from {t0!r} s")
+        n_steps = step_count(t0, stop, h, stop_what, step_what)
         interval = _positive(output_interval_s, "--output-interval")
         every = _whole(interval / h)
         if every is None:

@@ -132,11 +132,11 @@ def _check_members(archive: Path, infos) -> None:
 
 
 def _extract_members(archive: Path, zf: zipfile.ZipFile, infos, dest: Path) -> None:
-    root = dest.resolve()
     for info in infos:
-        target = (dest / info.filename).resolve()
-        if target != root and root not in target.parents:
-            raise SspError(f"{archive}: entry {info.filename!r} leaves the extraction folder")
+        try:
+            target = contained(dest, dest / info.filename)
+        except SspError:
+            raise SspError(f"{archive}: entry {info.filename!r} leaves the extraction folder") from None
         if info.is_dir():
             target.mkdir(parents=True, exist_ok=True)
             continue
@@ -149,11 +149,24 @@ def _extract_members(archive: Path, zf: zipfile.ZipFile, infos, dest: Path) -> N
             raise SspError(f"{archive}: entry {info.filename!r} is corrupt ({e})") from None
 
 
-def extract_zip_safely(archive, dest) -> Path:
+def contained(root, path) -> Path:
+    """``path`` resolved, if it lies inside the resolved folder ``root`` (or is it); else
+    SspError. Every path derived from an archive's text goes through this before anything is
+    written there."""
+    root_r, path_r = Path(root).resolve(), Path(path).resolve()
+    if path_r != root_r and root_r not in path_r.parents:
+        raise SspError(f"{path}: leaves the folder {root}")
+    return path_r
+
+
+def extract_zip_safely(archive, dest, root=None) -> Path:
     """Extract a zip into ``dest`` refusing absolute paths, ``..``, symlinks, corrupt data, and
-    members over the size and compression-ratio limits (``sins_core.record_guard``)."""
+    members over the size and compression-ratio limits (``sins_core.record_guard``). With
+    ``root``, ``dest`` itself must lie inside ``root`` (checked before anything is created)."""
     archive = Path(archive)
     dest = Path(dest)
+    if root is not None:
+        contained(root, dest)
     with _open_zip(archive) as zf:
         infos = zf.infolist()
         _check_members(archive, infos)
@@ -180,26 +193,31 @@ def _referenced(path: Path, root) -> list[str]:
     return out
 
 
-def extract_named(path, dest, names) -> list[str]:
+def extract_named(path, dest, names) -> dict[str, Path]:
     """Extract the members of the SSP ``path`` that ``names`` name (e.g. the String parameters of
     a run: ImuPlayback.file = resources/<record>, added by add_resources) into ``dest``, with the
-    checks of :func:`extract_ssp`; names that are not members are skipped. Returns those extracted."""
+    checks of :func:`extract_ssp`; names that are not file members are skipped. Returns
+    ``{name as given: its extracted file}`` for every name that is a file member (extracted now or
+    before)."""
     path, dest = Path(path), Path(dest)
     with _open_zip(path) as zf:
         infos = zf.infolist()
         _check_members(path, infos)
         by_name = {i.filename: i for i in infos}
-        wanted = []
+        wanted, found = [], {}
         for n in names:
             try:
                 rel = resolve_relative(str(path), str(n))
             except SspError:
                 continue
             info = by_name.get(rel)
-            if info is not None and not info.is_dir() and not (dest / rel).exists() and info not in wanted:
+            if info is None or info.is_dir():
+                continue
+            found[n] = contained(dest, dest / rel)
+            if not (dest / rel).exists() and info not in wanted:
                 wanted.append(info)
         _extract_members(path, zf, wanted, dest)
-    return [i.filename for i in wanted]
+    return found
 
 
 def extract_ssp(path, dest=None) -> Path:

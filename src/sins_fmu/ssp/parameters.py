@@ -12,7 +12,7 @@ problem raises ``InputError`` naming the file or option, the parameter and the v
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Iterable, Mapping
 
 from ..exceptions import InputError, SspError
@@ -31,10 +31,22 @@ class Assignment:
     value: object
     value_reference: int
     origin: str  # file or option it came from, for messages
+    #: from the SSP itself (its SSD or a bound SSV): untrusted, so a path it names must be a
+    #: member of the archive (sins_fmu.cosim.setup); --ssv and --set are the user's own
+    from_archive: bool = False
+    #: what the FMU is given where it differs from ``value`` (a path parameter naming an archive
+    #: member: that member's extracted file); ``value`` stays as written, for the summary
+    fmu_value: object = None
 
     @property
     def full_name(self) -> str:
         return f"{self.component}.{self.name}"
+
+
+def is_path_parameter(name: str, type_: str) -> bool:
+    """A String parameter that names a file: ``file`` or ``*_file`` (the one convention every
+    FMU of the kit follows, e.g. ``ImuPlayback.file``)."""
+    return type_ == "String" and (name == "file" or name.endswith("_file"))
 
 
 def _lookup(component: str, name: str, variables: Mapping[str, Mapping], origin: str,
@@ -217,7 +229,7 @@ def from_bindings(structure: SystemStructure, variables: Mapping[str, Mapping],
         for full, p, origin, entry in _mapped(b, archive):
             c, name = _split_full(full, origin)
             out.append(_resolve_binding(c, name, p, variables, origin, b, entry, fmu_units))
-    return out
+    return [replace(a, from_archive=True) for a in out]
 
 
 def effective(assignments: Iterable[Assignment]) -> dict[str, Assignment]:
@@ -240,6 +252,6 @@ def apply(fmu, assignments: Iterable[Assignment]) -> None:
         elif a.type == "Boolean":
             fmu.setBoolean(vr, [bool(a.value)])
         elif a.type == "String":
-            fmu.setString(vr, [a.value])
+            fmu.setString(vr, [a.value if a.fmu_value is None else a.fmu_value])
         else:  # pragma: no cover - types are checked when resolving
             raise InputError(f"{a.origin}: {a.full_name}: unsupported type {a.type}")

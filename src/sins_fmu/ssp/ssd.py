@@ -129,6 +129,8 @@ def make_ssd(name: str, fmus: Mapping[str, object], connections: Iterable[Connec
     if default_system:  # only the default system's components (not e.g. an ImuPlayback FMU)
         used = {e for c in connections for e in (c.start_element, c.end_element)}
         fmus = {c: f for c, f in fmus.items() if c in used or c in bindings or c in bound_parameters}
+    for comp in fmus:
+        check_identifier(f"SSD {name!r}: component", comp)
     mds = {c: (read_md(f) if isinstance(f, (str, os.PathLike)) else f) for c, f in fmus.items()}
     variables = {c: model_variables(md) for c, md in mds.items()}
     check_connections(connections, variables, what=f"SSD {name!r}")
@@ -277,6 +279,23 @@ class SystemStructure:
     step_size: float | None
 
 
+#: the longest component name accepted (it names an FMU instance)
+MAX_NAME_CHARS = 64
+
+
+def check_identifier(what: str, name) -> str:
+    """``name`` if it is a valid element name (Unicode letters, digits and ``_``, not starting
+    with a digit, at most :data:`MAX_NAME_CHARS`: what ``str.isidentifier`` accepts), else
+    SspError naming it. Component names become FMU instance names and ``--set Component.param``
+    prefixes: none may hold a path separator, ``..``, a dot, quotes, ``%`` or a control
+    character."""
+    if not isinstance(name, str) or not name.isidentifier() or len(name) > MAX_NAME_CHARS:
+        shown = name if not isinstance(name, str) or len(name) <= MAX_NAME_CHARS else name[:MAX_NAME_CHARS] + "..."
+        raise SspError(f"{what}: name {shown!r} is not a valid identifier (letters, digits and _, "
+                       f"not starting with a digit, at most {MAX_NAME_CHARS} characters)")
+    return name
+
+
 def resolve_relative(what: str, uri: str) -> str:
     """A relative URI inside the SSP (no scheme, no absolute path, no ``..``) -> POSIX path."""
     if re.match(r"^[A-Za-z][A-Za-z0-9+.-]*:", uri) or uri.startswith("/") or "\\" in uri:
@@ -371,7 +390,7 @@ def read_system_structure(ssd_path, validate: bool = True) -> SystemStructure:
     ssd_units = ssv_unit_defs(units_el) if units_el is not None else {}
     components: dict[str, Component] = {}
     for c in system.findall("ssd:Elements/ssd:Component", NS):
-        name = c.get("name")
+        name = check_identifier(f"{what}: component", c.get("name"))
         cwhat = f"{what}: component {name}"
         if name in components:
             raise SspError(f"{what}: component name {name!r} appears twice")

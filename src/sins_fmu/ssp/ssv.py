@@ -167,8 +167,12 @@ def make_ssv(parameters: Iterable[Parameter], name: str, mds: Iterable = ()) -> 
             raise SspError(f"parameter {p.name!r}: unsupported type {p.type!r}")
         if p.type == "Real" and not math.isfinite(float(p.value)):
             raise SspError(f"parameter {p.name!r}: Real value {p.value!r} is not finite")
-        pel = etree.SubElement(params_el, qname("ssv", "Parameter"), name=p.name)
-        vel = etree.SubElement(pel, qname("ssv", p.type), value=format_value(p.type, p.value))
+        try:  # lxml refuses text XML cannot hold (control characters, NUL, lone surrogates)
+            pel = etree.SubElement(params_el, qname("ssv", "Parameter"), name=p.name)
+            vel = etree.SubElement(pel, qname("ssv", p.type), value=format_value(p.type, p.value))
+        except ValueError:
+            raise SspError(f"parameter {p.name!r} = {p.value!r}: XML cannot hold this text "
+                           "(control characters or NUL)") from None
         if p.type == "Real" and p.unit:
             vel.set("unit", p.unit)
             units.append(p.unit)

@@ -46,6 +46,7 @@ from fmu_adapter.units import DISPLAY_UNITS
 from sins_core import imu, ins, scenarios, trajectory
 from sins_core.imu import AXES, ERROR_PARAMETERS, MIS_PAIRS
 
+from ..cosim.setup import step_count
 from ..exceptions import InputError, SimulationError
 from ..locations import default_root
 from . import executor  # the machinery when a budget runs (the parser imports this module)
@@ -319,8 +320,7 @@ def error_budget(case, sources=None, stop_time=None, step_s=0.01, runner="direct
     stop_time, step_s = float(stop_time), float(step_s)
     if not (stop_time > 0 and step_s > 0 and math.isfinite(stop_time) and math.isfinite(step_s)):
         raise InputError(f"stop time {stop_time!r} and step {step_s!r} must be finite and > 0")
-    if abs(stop_time / step_s - round(stop_time / step_s)) > 1e-9 * max(1.0, stop_time / step_s):
-        raise InputError(f"stop time {stop_time!r}: not a whole number of steps of {step_s!r} s")
+    step_count(0.0, stop_time, step_s)
     overrides = parse_sets(overrides)
     _check_overrides(overrides)
     if not isinstance(jobs, int) or jobs < 1:
