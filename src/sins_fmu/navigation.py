@@ -155,6 +155,9 @@ def run(ssp_path, ssv: Iterable = (), sets: Iterable[str] = (), stop_time=None, 
     (``"status": "interrupted"``, the rows so far) on SIGINT/SIGTERM.
     """
     wall0 = _time.perf_counter()
+    if out_dir is not None and not str(out_dir).strip():
+        raise InputError("out_dir is empty: name the output folder (an empty one would write into "
+                         "the working folder)")
     with cosim.interruptible() as stop:
         if errors_module is None:
             errors_module = import_errors_module()

@@ -73,6 +73,10 @@ def test_ssd_carries_openmodelica_and_osp_step_and_stop_time(real_ssp, scenario,
     assert float(de.get("stopTime")) == stop and float(de.get("startTime")) == 0.0
     osp = de.find("ssd:Annotations/ssc:Annotation[@type='com.opensimulationplatform']", ns)
     assert float(osp[0][0].get("baseStepSize")) == 0.01
+    # OMSimulator records at the kit's output interval, not every step ("0": each step twice)
+    info = de.find(f"ssd:Annotations/ssc:Annotation[@type='org.openmodelica']/{OMS}Annotations/"
+                   f"{OMS}SimulationInformation", ns)
+    assert float(info.get("loggingInterval")) == 1.0 and info.get("resultFile") == f"{scenario}_res.mat"
     comps = system.findall("ssd:Elements/ssd:Component", ns)
     assert {c.get("name") for c in comps} == {"Trajectory", "Imu", "Ins"}
     assert all(c.get("type") == "application/x-fmu-sharedlibrary" for c in comps)

@@ -13,7 +13,7 @@ from ..fmubuild.project import build_all
 from ..playback import recorder as record
 from ..studies import montecarlo
 from .exits import EXIT_OK, EXIT_SIMULATION, writable_dir, writable_file
-from .options import shared
+from .options import out_path, shared
 
 ERROR_KEYS = ("pitch_deg", "roll_deg", "heading_deg", "north_m", "east_m", "horizontal_m", "alt_m",
               "pitch_output_deg", "roll_output_deg", "psi_output_deg", "grid_heading_output_deg")
@@ -24,7 +24,7 @@ def add_parsers(sub) -> None:
     b = sub.add_parser("build", help="build the FMUs (fmus/), the SSD/SSV sources and the SSP "
                        "archives (ssp/): in the checkout, else in the working folder or --out")
     b.add_argument("--force", action="store_true", help="rebuild the FMUs even if up to date")
-    b.add_argument("--out", "--root", type=Path, default=None, metavar="DIR", dest="root",
+    b.add_argument("--out", "--root", type=out_path, default=None, metavar="DIR", dest="root",
                    help="write DIR/fmus/*.fmu and DIR/ssp/{*.ssd,*.ssv,*.ssp} (default: the "
                    "checkout's root when run from one, else the working folder)")
     b.add_argument("--cross-check", type=Path, default=None, metavar="DIR", dest="cross_check",
@@ -43,7 +43,7 @@ def add_parsers(sub) -> None:
                         "outputs and the truth as a playback record (docs/playback.md)",
                         parents=[shared("ssv", "set", "stop-time", "step", "no-progress")])
     rc.add_argument("ssp", type=Path, help="scenario SSP archive, e.g. ssp/loop.ssp")
-    rc.add_argument("--out", type=Path, required=True, metavar="F",
+    rc.add_argument("--out", type=out_path, required=True, metavar="F",
                     help="record file (.csv or .npz; .bag ROS 1 or .mcap: sensor_msgs/Imu on /imu/data); "
                     "the Ins parameters go to F's stem + .ins.ssv")
     rc.add_argument("--format", choices=record.RECORD_FORMATS, default="auto",

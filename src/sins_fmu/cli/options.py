@@ -9,6 +9,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+
+def out_path(text: str) -> Path:
+    """The ``type`` of every ``--out``: a path, never the empty text (``Path("")`` is the working
+    folder, where a result would silently land beside the user's files)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("empty path: name the output (an empty one would write into "
+                                         "the working folder)")
+    return Path(text)
+
+
 _OPTIONS = {
     "ssv": (("--ssv",), dict(action="extend", nargs="+", default=[], metavar="FILE", type=Path,
                              help="parameter set(s) with names Component.param, applied after "
@@ -20,7 +30,7 @@ _OPTIONS = {
                                          help="stop time in s (default: the scenario's)")),
     "step": (("--step",), dict(type=float, default=None, metavar="H",
                                help="communication step in s (default: the SSD's, else 0.01)")),
-    "out": (("--out",), dict(type=Path, default=None, metavar="DIR",
+    "out": (("--out",), dict(type=out_path, default=None, metavar="DIR",
                              help="output folder (default: results/<scenario>, see the "
                              "command's description)")),
     "no-progress": (("--no-progress",), dict(action="store_true", help="no progress bar")),

@@ -110,6 +110,11 @@ def _fmt_con(c: Connection) -> str:
     return f"{c.start_element}.{c.start_connector} -> {c.end_element}.{c.end_connector}"
 
 
+#: OMSimulator's result interval: the default --output-interval of ``sins-fmu run`` (its "0",
+#: every step, wrote each step twice: 364 MB for the loop, about 2 GB for the pole crossing)
+OMS_LOGGING_INTERVAL_S = 1.0
+
+
 def make_ssd(name: str, fmus: Mapping[str, object], connections: Iterable[Connection] | None = None,
              bindings: Mapping[str, list[str]] | None = None,
              bound_parameters: Mapping[str, Iterable[str]] | None = None,
@@ -212,7 +217,7 @@ def make_ssd(name: str, fmus: Mapping[str, object], connections: Iterable[Connec
         alg = etree.SubElement(ann, "{%s}Algorithm" % OSP_NS)
         etree.SubElement(alg, "{%s}FixedStepAlgorithm" % OSP_NS,
                          baseStepSize=repr(float(step_size)))
-        _oms_annotation(anns, resultFile=f"{name}_res.mat", loggingInterval="0")
+        _oms_annotation(anns, resultFile=f"{name}_res.mat", loggingInterval=repr(OMS_LOGGING_INTERVAL_S))
     validate_tree(root, "ssd", f"SSD {name!r}")
     return root
 
