@@ -7,7 +7,6 @@ nothing is ever written outside the temporary folder, no host file is read."""
 from __future__ import annotations
 
 import math
-import os
 import re
 import zipfile
 from pathlib import Path
@@ -41,10 +40,12 @@ def _snapshot(root: Path) -> set:
     return {p for p in root.rglob("*")}
 
 
+# Names that would escape aim only at the test's own folder ("@" stands for its absolute path,
+# without the leading /), so that a regression writes nothing outside it.
 names = st.one_of(
     st.text(min_size=1, max_size=30),
-    st.builds(lambda n, tail: "../" * n + tail, st.integers(1, 40), st.sampled_from(["x", "tmp/x", "etc/cron.d/x"])),
-    st.sampled_from(["/tmp/sins_escape", "C:\\x", "a/../../b", ".", "..", "Imü", "a%20b", "a'b\"c", "x" * 200,
+    st.builds(lambda n, tail: "../" * n + tail, st.integers(1, 40), st.sampled_from(["@/x", "@/watch/x"])),
+    st.sampled_from(["/@/abs", "C:\\x", "a/../../b", ".", "..", "Imü", "a%20b", "a'b\"c", "x" * 200,
                      "\u202eevil", "a\u0000b"]),
 )
 
@@ -52,10 +53,11 @@ names = st.one_of(
 @FUZZ
 @given(name=names)
 def test_component_names(stub_ssp, tmp_path_factory, name):
+    d = tmp_path_factory.mktemp("names")
+    name = name.replace("@", str(d).lstrip("/"))
     if any(ord(c) < 0x20 and c not in "\t\n\r" or 0xD800 <= ord(c) <= 0xDFFF or c in "\ufffe\uffff"
            for c in name):
         return  # not representable in XML: the SSD's parser refuses the file as a whole
-    d = tmp_path_factory.mktemp("names")
     watch = d / "watch"
     watch.mkdir()
     before = _snapshot(d)
@@ -79,7 +81,6 @@ def test_component_names(stub_ssp, tmp_path_factory, name):
         finally:
             setup.cleanup()
     assert _snapshot(d) == before
-    assert not Path("/tmp/sins_escape").exists()
 
 
 bound_paths = st.one_of(
@@ -195,7 +196,3 @@ def test_option_time_values_are_refused_naming_the_option(stub_ssp, opts, words)
     with pytest.raises(InputError) as e:
         prepare(stub_ssp, **{"stop_time": 1.0, **opts})
     assert words in str(e.value), str(e.value)
-
-
-def test_no_escape_file_left():
-    assert not os.path.exists("/tmp/sins_escape")
