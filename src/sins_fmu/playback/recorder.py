@@ -111,6 +111,10 @@ def record(ssp_path, out, ssv: Iterable = (), sets: Iterable[str] = (), stop_tim
         eff = params_mod.effective(setup.assignments)
         ins_params = {k: (float(a.value) if a.type == "Real" else a.value)
                       for k, a in eff.items() if a.component == INS}
+        if INS in comps:   # the whole initial state, also where it is the FMU's default
+            for v in comps[INS].md.modelVariables:
+                if v.name in initial.START_KEYS and v.type == "Real" and v.start is not None:
+                    ins_params.setdefault(f"{INS}.{v.name}", float(v.start))
         h, t0, n = setup.step, setup.t0, setup.n_steps
         truth_names = [v.name for v in comps[TRUTH].md.modelVariables
                        if v.causality == "output" and v.type == "Real"]
@@ -190,12 +194,12 @@ def playback_parameters(ssp_path, ssv=(), sets=()):
                 vals[a.name] = a.value
         vals = {k: (_typed(v)) for k, v in vals.items()}
         if INS in setup.components:     # the Ins start before the run (sins_fmu.playback.initial)
-            ins_start = {v.name: initial.InsStart(v.start, False)
+            ins_start = {v.name: initial.InsStart(v.start, False, v.type)
                          for v in setup.components[INS].md.modelVariables if v.causality == "parameter"}
             for a in eff.values():
                 if a.component == INS:
                     ins_start[a.name] = initial.InsStart(
-                        a.value, a.origin.startswith(("--set ", "--ssv ")))
+                        a.value, a.origin.startswith(("--set ", "--ssv ")), a.type)
             vals["_ins_start"] = ins_start
         f = str(vals.get("file") or "")
         p = Path(f)
@@ -407,9 +411,16 @@ def _playback_run(ssp_path, vals, ssv, sets, stop_time, out_dir, output_interval
         layer = initial.initial_layer(rs.rec.meta, raw, rs.t, vals["_t0"] + offset, ins_start,
                                       set(ins_start), rs.rec.source, tmp)
         ssv = ([layer] if layer is not None else []) + list(ssv)
-        return _playback_navigation(ssp_path, vals, rs, raw, ssv, sets, stop_time, out_dir,
-                                    output_interval_s, step_s, progress, plots,
-                                    ins_initial="record metadata" if layer is not None else "ssp")
+        try:
+            return _playback_navigation(ssp_path, vals, rs, raw, ssv, sets, stop_time, out_dir,
+                                        output_interval_s, step_s, progress, plots,
+                                        ins_initial="record metadata" if layer is not None else "ssp")
+        except InputError as e:  # a value of the layer refused (e.g. out of range): name the record
+            origin = f"--ssv {layer}"
+            if layer is None or not str(e).startswith(origin):
+                raise
+            raise InputError(f"{PLAYBACK}.file: {rs.rec.source}: metadata {initial.META_KEY}"
+                             f"{str(e)[len(origin):]}") from None
 
 
 def _playback_navigation(ssp_path, vals, rs, raw, ssv, sets, stop_time, out_dir, output_interval_s,
