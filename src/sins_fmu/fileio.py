@@ -14,6 +14,16 @@ from pathlib import Path
 from . import tempdirs
 
 
+def contained(root, path) -> Path:
+    """``path`` resolved, if it lies inside the resolved folder ``root`` (or is it); else
+    ValueError. Every path derived from an archive's text goes through this before anything is
+    read or written there (docs/hardening.md, "Trust model")."""
+    root_r, path_r = Path(root).resolve(), Path(path).resolve()
+    if path_r != root_r and root_r not in path_r.parents:
+        raise ValueError(f"{path} leaves the folder {root}")
+    return path_r
+
+
 def _umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)

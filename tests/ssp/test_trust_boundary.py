@@ -213,3 +213,15 @@ def test_an_fmu_with_a_member_twice_is_refused(stub_ssp, tmp_path):
     bad = swap(Path(stub_ssp), tmp_path / "bad.ssp")
     with pytest.raises(SspError, match="appears twice"):
         prepare(bad, stop_time=0.1)
+
+
+def test_a_bound_parameter_set_behind_a_symbolic_link_is_refused(stub_ssp, tmp_path, secret_file):
+    """An unpacked SSP folder (the SSD read from disk) whose bound SSV is a link out of it."""
+    work = ssp.extract_ssp(stub_ssp, dest=tmp_path / "x")
+    (bound,) = [p for p in (work / "resources").glob("*.ssv") if "Imu" in p.name]
+    outside = tmp_path / "outside.ssv"
+    outside.write_bytes(bound.read_bytes())
+    bound.unlink()
+    bound.symlink_to(outside)
+    with pytest.raises(SspError, match="leaves the folder"):
+        ssp.read_system_structure(work / ssp.SSD_FILE)

@@ -20,7 +20,7 @@ from typing import Iterable, Mapping
 from sins_core.record_guard import zip_problem
 
 from ..exceptions import SspError
-from ..fileio import atomic_path
+from ..fileio import atomic_path, contained
 from ..tempdirs import owned_tempdir, remove_tempdir
 from .modeldesc import SETTABLE_CAUSALITIES, model_variables, variable_type
 from .ssd import DEFAULT_STEP_S, SSD_FILE, Connection, make_ssd, resolve_relative, validate_ssd
@@ -135,7 +135,7 @@ def _extract_members(archive: Path, zf: zipfile.ZipFile, infos, dest: Path) -> N
     for info in infos:
         try:
             target = contained(dest, dest / info.filename)
-        except SspError:
+        except ValueError:
             raise SspError(f"{archive}: entry {info.filename!r} leaves the extraction folder") from None
         if info.is_dir():
             target.mkdir(parents=True, exist_ok=True)
@@ -149,16 +149,6 @@ def _extract_members(archive: Path, zf: zipfile.ZipFile, infos, dest: Path) -> N
             raise SspError(f"{archive}: entry {info.filename!r} is corrupt ({e})") from None
 
 
-def contained(root, path) -> Path:
-    """``path`` resolved, if it lies inside the resolved folder ``root`` (or is it); else
-    SspError. Every path derived from an archive's text goes through this before anything is
-    written there."""
-    root_r, path_r = Path(root).resolve(), Path(path).resolve()
-    if path_r != root_r and root_r not in path_r.parents:
-        raise SspError(f"{path}: leaves the folder {root}")
-    return path_r
-
-
 def extract_zip_safely(archive, dest, root=None) -> Path:
     """Extract a zip into ``dest`` refusing absolute paths, ``..``, symlinks, corrupt data, and
     members over the size and compression-ratio limits (``sins_core.record_guard``). With
@@ -166,7 +156,10 @@ def extract_zip_safely(archive, dest, root=None) -> Path:
     archive = Path(archive)
     dest = Path(dest)
     if root is not None:
-        contained(root, dest)
+        try:
+            contained(root, dest)
+        except ValueError as e:
+            raise SspError(f"{archive}: {e}") from None
     with _open_zip(archive) as zf:
         infos = zf.infolist()
         _check_members(archive, infos)

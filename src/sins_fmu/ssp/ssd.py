@@ -26,7 +26,7 @@ from fmpy.ssp.ssd import read_ssd
 from lxml import etree
 
 from ..exceptions import SspError
-from ..fileio import atomic_write_bytes
+from ..fileio import atomic_write_bytes, contained
 from .modeldesc import SETTABLE_CAUSALITIES, model_variables, read_md, variable_type, variable_unit
 from .ssm import read_mapping
 from .sspxml import (
@@ -311,6 +311,15 @@ def resolve_relative(what: str, uri: str) -> str:
     return str(PurePosixPath(*parts)) if parts else uri
 
 
+def _inside(base: Path, rel: str, what: str) -> Path:
+    """``base / rel`` checked to stay inside ``base`` (a symbolic link in the extracted folder
+    could still lead out), else SspError."""
+    try:
+        return contained(base, base / rel)
+    except ValueError as e:
+        raise SspError(f"{what}: {e}") from None
+
+
 def _read_bindings(el: etree._Element, base: Path, what: str, validate: bool,
                    ssd_units: Mapping) -> list[Binding]:
     """The bindings of a component or system ``el``; ``ssd_units``: the SSD's ``ssd:Units``,
@@ -328,7 +337,7 @@ def _read_bindings(el: etree._Element, base: Path, what: str, validate: bool,
         src = b.get("source")
         if src is not None:
             rel = resolve_relative(what, src)
-            f = base / rel
+            f = _inside(base, rel, what)
             if not f.is_file():
                 raise SspError(f"{what}: bound parameter set {src!r} does not exist")
             params, units = read_ssv_units(f, what=f"{base.name}/{rel}" if base.name else rel,

@@ -32,6 +32,7 @@ from typing import Callable, Mapping, NamedTuple
 from lxml import etree
 
 from ..exceptions import SspError
+from ..fileio import contained
 from .sspxml import NS, parse_xml, qname, validate_tree
 from .ssv import Parameter, parse_value
 from .units import convert
@@ -134,7 +135,10 @@ def read_mapping(binding: etree._Element, base, what: str, resolve: Callable[[st
     src = pm.get("source")
     if src is not None:
         rel = resolve(what, src)
-        f = base / rel
+        try:
+            f = contained(base, base / rel)
+        except ValueError as e:
+            raise SspError(f"{what}: {e}") from None
         if not f.is_file():
             raise SspError(f"{what}: parameter mapping {src!r} does not exist")
         return parse_mapping(parse_xml(f, rel), rel, validate)
