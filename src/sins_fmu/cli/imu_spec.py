@@ -16,9 +16,11 @@ from pathlib import Path
 from ..noise.imu_spec import (
     CONVENTIONS,
     Datasheet,
+    check_figure,
     describe,
     from_kalibr,
     preset_source,
+    range_text,
     read_ssv_datasheet,
     write_kalibr,
     write_preset,
@@ -47,7 +49,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     sub.required = True
     m = sub.add_parser("make", help="an Imu SSV from datasheet figures or a Kalibr imu.yaml")
     for name, metavar, text in _FIGURES:
-        m.add_argument(f"--{name}", type=float, default=None, metavar=metavar, help=text)
+        figure = {"tc": "t_c", "accel-tc": "accel_t_c", "rate": "rate_hz"}.get(name, name.replace("-", "_"))
+        m.add_argument(f"--{name}", type=float, default=None, metavar=metavar,
+                       help=f"{text}; {range_text(figure)}")
     m.add_argument("--convention", choices=CONVENTIONS, default="adev-min",
                    help="the bias instability quoted is the ADEV minimum (default) or the IEEE 952 B")
     m.add_argument("--kalibr", type=Path, default=None, metavar="IMU.yaml", help="read a Kalibr imu.yaml")
@@ -68,9 +72,13 @@ def _make(args) -> int:
         ds = from_kalibr(args.kalibr)
         source = args.source or f"Kalibr {args.kalibr}"
     else:
-        kw = {f.replace("-", "_"): getattr(args, f.replace("-", "_")) for f, _, _ in _FIGURES}
         names = {"tc": "t_c", "accel_tc": "accel_t_c", "rate": "rate_hz"}
-        kw = {names.get(k, k): v for k, v in kw.items() if v is not None}
+        kw = {}
+        for option, _, _ in _FIGURES:
+            v = getattr(args, option.replace("-", "_"))
+            if v is not None:
+                name = names.get(option.replace("-", "_"), option.replace("-", "_"))
+                kw[name] = check_figure(name, v, f"--{option}")
         ds = Datasheet(bi_convention=args.convention, **kw)
         source = args.source or "datasheet figures given to sins-fmu imu-spec make"
     out = write_preset(args.out, ds, source)

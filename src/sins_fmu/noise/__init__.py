@@ -16,13 +16,14 @@
 ``floor``          the bias-instability floor of the model's closed-form Allan variance, the B
                    and t_c that put it at a datasheet's ADEV minimum
 ``imu_spec``       datasheet figures and Kalibr ``imu.yaml`` <-> the Imu's parameters (SSV)
+``yaml_guard``     a stranger's YAML mapping read within bounds (size, depth, no aliases, numbers)
 ``presets``        the datasheet figures and sources of ``ssp/imu/*.ssv``
 ``plots``          the figures (``python -m sins_fmu.noise.plots ROOT`` redraws those of
                    docs/results.md)
 =================  ===========================================================================
 
 What it may import: NumPy, ``sins_core`` (the noise model and its synthesis),
-``sins_fmu.exceptions``, ``sins_fmu.fileio`` and ``sins_fmu.ssp`` (writing and reading the SSV);
+``sins_fmu.exceptions``, ``sins_fmu.fileio`` and ``sins_fmu.ssp`` (writing and reading the SSV), PyYAML;
 allantools, SciPy and matplotlib only inside the functions that need them (``sins-fmu`` imports
 this package at start-up).  Nothing from the CLI, the master or the studies: the command
 ``sins-fmu allan`` (``sins_fmu.cli.allan``) is built on this package, not the other way round.

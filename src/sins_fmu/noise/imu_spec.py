@@ -39,6 +39,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
+import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -48,14 +50,70 @@ from sins_core.imu import AXES, MIS_PAIRS
 from sins_core.noise import FLICKER_FLOOR, AllanCoefficients
 
 from ..exceptions import InputError
-from ..fileio import atomic_write_text
+from ..fileio import atomic_path, atomic_write_text
 from ..ssp import ssv_values, write_ssv
+from . import yaml_guard
 from .floor import DEFAULT_TC, bias_for_floor, choose_t_c, model_floor
+from .imu_ssv import PARAMS, check_coefficient, parameter_name
+from .records import CHANNELS
 
 DEG = math.pi / 180.0
 G = 9.80665
 IEEE_FLOOR = FLICKER_FLOOR  # sqrt(2 ln 2 / pi) = 0.6643, the IEEE 952 flicker floor per unit B
 CONVENTIONS = ("adev-min", "ieee")
+
+#: The stated range of every figure, in its datasheet unit: ``(smallest magnitude, largest
+#: magnitude, unit, signed)``.  A noise figure (``signed`` False) is 0 (absent) or from the
+#: smallest to the largest; a signed one (bias, scale factor, misalignment) has a magnitude of
+#: at most the largest; the correlation times are 0 (chosen) or within the Imu's range.  The
+#: bounds hold every real sensor with decades to spare (the HG9900's ARW 0.002 deg/sqrt(h), a
+#: consumer MEMS's 0.3; a Kalibr file's random walks are a few hundred deg/h/sqrt(h)) and keep
+#: every derived value finite (the floor, the chosen correlation time, the SI parameters).
+FIGURE_RANGES = {
+    "arw": (1e-6, 1e3, "deg/sqrt(h)", False), "vrw": (1e-6, 1e3, "m/s/sqrt(h)", False),
+    "gyro_bi": (1e-6, 1e5, "deg/h", False), "accel_bi": (1e-6, 1e4, "mg", False),
+    "gyro_rrw": (1e-6, 1e6, "deg/h/sqrt(h)", False), "accel_rrw": (1e-6, 1e5, "m/s/h/sqrt(h)", False),
+    "t_c": (1e-6, 1e9, "s", False), "accel_t_c": (1e-6, 1e9, "s", False),
+    "gyro_bias": (0.0, 1e6, "deg/h", True), "accel_bias": (0.0, 1e5, "mg", True),
+    "gyro_sf": (0.0, 1e6, "ppm", True), "accel_sf": (0.0, 1e6, "ppm", True),
+    "gyro_mis": (0.0, 1e3, "mrad", True), "accel_mis": (0.0, 1e3, "mrad", True),
+    "rate_hz": (1e-3, 1e6, "Hz", False),
+}
+#: the correlation times (s) a chosen one must lie in (the range of ``--tc``)
+TC_RANGE = FIGURE_RANGES["t_c"][:2]
+
+
+def range_text(name: str, factor: float = 1.0, unit: str | None = None) -> str:
+    """The stated range of figure ``name`` in words (times ``factor``, in ``unit``)."""
+    lo, hi, u, signed = FIGURE_RANGES[name]
+    u = unit or u
+    if signed:
+        return f"from {-hi * factor:g} to {hi * factor:g} {u}"
+    zero = "0 (chosen) or " if name in ("t_c", "accel_t_c") else ("" if name == "rate_hz" else "0 or ")
+    return f"{zero}from {lo * factor:g} to {hi * factor:g} {u}"
+
+
+def check_figure(name: str, value, label: str | None = None) -> float:
+    """``value`` of figure ``name`` as a float within its stated range (``FIGURE_RANGES``), else
+    an ``InputError`` naming ``label`` (e.g. ``--arw``; default: the figure) and the value."""
+    label = label or f"datasheet figure {name} ="
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{label} {value!r} is not a number")
+    try:
+        x = float(value)
+    except OverflowError:
+        raise InputError(f"{label}: an integer of {len(str(abs(value)))} digits is out of range "
+                         f"({range_text(name)})") from None
+    if not math.isfinite(x):
+        raise InputError(f"{label} {x!r} is not a finite number ({range_text(name)})")
+    lo, hi, unit, signed = FIGURE_RANGES[name]
+    if signed:
+        ok = abs(x) <= hi
+    else:
+        ok = (x == 0.0 and name != "rate_hz") or lo <= x <= hi
+    if not ok:
+        raise InputError(f"{label} {x!r} {unit} is out of range: {range_text(name)}")
+    return x
 
 
 @dataclass(frozen=True)
@@ -83,9 +141,10 @@ class Datasheet:
         if self.bi_convention not in CONVENTIONS:
             raise InputError(f"bias-instability convention {self.bi_convention!r} must be one of "
                              f"{', '.join(CONVENTIONS)}")
-        for f in dataclasses.fields(self):
+        for f in dataclasses.fields(self):  # the stated ranges are the inputs' (check_figure)
             v = getattr(self, f.name)
-            if f.name != "bi_convention" and not (isinstance(v, (int, float)) and math.isfinite(v)):
+            if f.name != "bi_convention" and (isinstance(v, bool) or not isinstance(v, (int, float))
+                                              or not math.isfinite(v)):
                 raise InputError(f"datasheet figure {f.name} = {v!r} is not a finite number")
         for name in ("arw", "vrw", "gyro_bi", "accel_bi", "gyro_rrw", "accel_rrw"):
             if getattr(self, name) < 0:
@@ -102,11 +161,18 @@ def _adev_min(value: float, convention: str) -> float:
     return value if convention == "adev-min" else value * IEEE_FLOOR
 
 
-def _bias(adev_min: float, N: float, K: float, t_c: float, what: str) -> tuple[float, float]:
-    """(B, t_c) of one channel whose model floor is ``adev_min`` (SI); t_c 0: chosen."""
+def _bias(adev_min: float, N: float, K: float, t_c: float, what: str, given: str = "") -> tuple[float, float]:
+    """(B, t_c) of one channel whose model floor is ``adev_min`` (SI); t_c 0: chosen, within
+    ``TC_RANGE`` (``given``: the figures in words, for the message)."""
     if adev_min == 0.0:
         return 0.0, t_c or DEFAULT_TC
-    t_c = t_c or choose_t_c(adev_min, N, K, what=what)
+    if not t_c:
+        t_c = choose_t_c(adev_min, N, K, what=what)
+        if not TC_RANGE[0] <= t_c <= TC_RANGE[1]:
+            raise InputError(f"{what} ({given}): the correlation time chosen for it would be {t_c:.4g} s, "
+                             f"outside {TC_RANGE[0]:g} to {TC_RANGE[1]:g} s: the bias instability is too "
+                             f"{'small' if t_c > TC_RANGE[1] else 'large'} against the white noise "
+                             "(or give the correlation time)")
     return bias_for_floor(adev_min, N, t_c, K, what=what), t_c
 
 
@@ -116,9 +182,11 @@ def to_parameters(ds: Datasheet, component: str = "Imu") -> dict:
     n_g, n_a = ds.arw * DEG / 60.0, ds.vrw / 60.0
     k_g, k_a = ds.gyro_rrw * DEG / 3600.0 / 60.0, ds.accel_rrw / 3600.0 / 60.0
     gb, tcg = _bias(_adev_min(ds.gyro_bi, ds.bi_convention) * DEG / 3600.0, n_g, k_g, ds.t_c,
-                    "gyro bias instability")
+                    "gyro bias instability", f"--gyro-bi {ds.gyro_bi:g} deg/h against --arw {ds.arw:g} "
+                    f"deg/sqrt(h) and --gyro-rrw {ds.gyro_rrw:g} deg/h/sqrt(h)")
     ab, tca = _bias(_adev_min(ds.accel_bi, ds.bi_convention) * 1e-3 * G, n_a, k_a, ds.accel_t_c or ds.t_c,
-                    "accelerometer bias instability")
+                    "accelerometer bias instability", f"--accel-bi {ds.accel_bi:g} mg against --vrw "
+                    f"{ds.vrw:g} m/s/sqrt(h) and --accel-rrw {ds.accel_rrw:g} m/s/h/sqrt(h)")
     for a in AXES:
         p.update({f"gyro_arw_{a}_radpsqrts": n_g, f"accel_vrw_{a}_mpspsqrts": n_a,
                   f"gyro_bi_{a}_radps": gb, f"accel_bi_{a}_mps2": ab,
@@ -155,6 +223,11 @@ def from_parameters(values: dict, bi_convention: str = "adev-min") -> Datasheet:
     model's floor (module docstring), in ``bi_convention``."""
     v = {k.split(".", 1)[1] if "." in k else k: float(x) for k, x in values.items()
          if isinstance(x, (int, float)) and not isinstance(x, bool)}
+    for ch in CHANNELS:  # the noise parameters within their stated ranges (imu_ssv.COEF_RANGES)
+        for k in PARAMS:
+            name = parameter_name(ch, k)[0]
+            if name in v:
+                check_coefficient(ch.split("_")[0], k, v[name], name)
 
     def worst(pattern, keys=AXES):
         got = [abs(v[pattern.format(a)]) for a in keys if pattern.format(a) in v]
@@ -183,25 +256,61 @@ def read_ssv_datasheet(path, bi_convention: str = "adev-min") -> Datasheet:
         raise InputError(f"{path}: not a readable SSV ({e})") from None
     if not any(".gyro_" in k or ".accel_" in k or k.startswith(("gyro_", "accel_")) for k in values):
         raise InputError(f"{path}: no Imu parameters (e.g. Imu.gyro_arw_x_radpsqrts)")
-    return from_parameters(values, bi_convention)
+    try:
+        return from_parameters(values, bi_convention)
+    except InputError as e:
+        raise InputError(f"{path}: {e}") from None
+
+
+#: the source comment's text is escaped so that it is a valid XML comment (which cannot hold
+#: ``--``) and reads back as written: ``&`` -> ``&amp;``, then a ``-`` after a ``-`` -> ``&#45;``
+SOURCE_HEAD = "<!-- source: "
+
+
+def _comment_text(source: str) -> str:
+    """``source`` escaped for the XML comment (``SOURCE_HEAD``); control characters (a
+    line break, a tab, an escape sequence), surrogates and the non-characters U+FFFE, U+FFFF,
+    which an XML document cannot hold or a one-line source should not, are refused."""
+    if not isinstance(source, str):
+        raise InputError(f"--source {source!r} is not a text")
+    for i, ch in enumerate(source):
+        if unicodedata.category(ch) in ("Cc", "Cs") or ch in "\ufffe\uffff":
+            raise InputError(f"--source {source!r}: character {i + 1} (U+{ord(ch):04X}) is a control "
+                             "character or not a character an XML document can hold")
+    return re.sub(r"(?<=-)-", "&#45;", source.replace("&", "&amp;"))
 
 
 def write_preset(path, ds: Datasheet, source: str, name: str | None = None, extra: dict | None = None) -> Path:
     """The Imu SSV of ``ds`` (and of ``extra``, ``{"Imu.<parameter>": value}`` on top) with ``source``
-    (its public datasheet) as an XML comment."""
-    path = Path(write_ssv(path, {**to_parameters(ds), **(extra or {})}, name=name or Path(path).stem))
-    text = path.read_text(encoding="utf-8")
-    head, sep, rest = text.partition("?>")
-    comment = "\n<!-- source: " + source.replace("--", "-") + " -->"
-    atomic_write_text(path, head + sep + comment + rest if sep else comment + "\n" + text)
+    (its public datasheet) as an XML comment (``_comment_text``).  The document is checked (parsed
+    as XML, read as an SSV, its source read back) before it replaces ``path``: a refusal leaves
+    an existing file as it was."""
+    path = Path(path)
+    comment = "\n" + SOURCE_HEAD + _comment_text(source) + " -->"
+    params = {**to_parameters(ds), **(extra or {})}
+    with atomic_path(path) as tmp:
+        write_ssv(tmp, params, name=name or path.stem)
+        text = tmp.read_text(encoding="utf-8")
+        head, sep, rest = text.partition("?>")
+        tmp.write_text(head + sep + comment + rest if sep else comment.lstrip("\n") + "\n" + text,
+                       encoding="utf-8")
+        try:  # the SSV reader parses the whole document: a malformed comment is an XML error there
+            back = ssv_values(tmp)
+        except InputError as e:  # pragma: no cover - the escaping above prevents it
+            raise InputError(f"{path}: the document written is not a valid SSV ({e}); nothing written") from None
+        if preset_source(tmp) != source or set(back) != set(params):  # pragma: no cover - as above
+            raise InputError(f"{path}: the document written does not read back; nothing written")
     return path
 
 
 def preset_source(path) -> str:
-    """The ``<!-- source: ... -->`` line of a preset ('' if none)."""
+    """The ``<!-- source: ... -->`` text of a preset, unescaped ('' if none)."""
     text = Path(path).read_text(encoding="utf-8")
-    a = text.find("<!-- source: ")
-    return text[a + 13:text.find(" -->", a)] if a >= 0 else ""
+    a = text.find(SOURCE_HEAD)
+    if a < 0:
+        return ""
+    b = text.find(" -->", a)
+    return text[a + len(SOURCE_HEAD):b if b >= 0 else len(text)].replace("&#45;", "-").replace("&amp;", "&")
 
 
 # --------------------------------------------------------------------------------------------
@@ -218,29 +327,36 @@ def to_kalibr(ds: Datasheet, topic: str = "/imu/data") -> str:
             + yaml.safe_dump(doc, sort_keys=False))
 
 
+#: Kalibr key -> (datasheet figure, factor from the key's SI value to the figure, SI unit)
+KALIBR_KEYS = {
+    "accelerometer_noise_density": ("vrw", 60.0, "m/s^2/sqrt(Hz)"),
+    "accelerometer_random_walk": ("accel_rrw", 3600.0 * 60.0, "m/s^3/sqrt(Hz)"),
+    "gyroscope_noise_density": ("arw", 60.0 / DEG, "rad/s/sqrt(Hz)"),
+    "gyroscope_random_walk": ("gyro_rrw", 3600.0 * 60.0 / DEG, "rad/s^2/sqrt(Hz)"),
+    "update_rate": ("rate_hz", 1.0, "Hz"),
+}
+
+
 def from_kalibr(path) -> Datasheet:
-    """The noise densities and random walks of a Kalibr ``imu.yaml`` as datasheet figures."""
-    try:
-        doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
-        raise InputError(f"{path}: not a readable YAML file ({e})") from None
-    keys = ("accelerometer_noise_density", "accelerometer_random_walk", "gyroscope_noise_density",
-            "gyroscope_random_walk")
-    if not isinstance(doc, dict) or any(k not in doc for k in keys):
-        raise InputError(f"{path}: a Kalibr imu.yaml needs {', '.join(keys)}")
-    vals = {}
-    for k in (*keys, "update_rate"):
-        if k not in doc:
-            continue
-        try:
-            vals[k] = float(doc[k])
-        except (TypeError, ValueError):
-            raise InputError(f"{path}: {k} = {doc[k]!r} is not a number") from None
-    return Datasheet(arw=vals["gyroscope_noise_density"] * 60.0 / DEG,
-                     vrw=vals["accelerometer_noise_density"] * 60.0,
-                     gyro_rrw=vals["gyroscope_random_walk"] * 3600.0 * 60.0 / DEG,
-                     accel_rrw=vals["accelerometer_random_walk"] * 3600.0 * 60.0,
-                     rate_hz=vals.get("update_rate", 100.0))
+    """The noise densities and random walks of a Kalibr ``imu.yaml`` as datasheet figures; the
+    file is read within the bounds of ``yaml_guard`` (size, depth, no aliases) and each value
+    must be a decimal number in the stated range of its figure (``FIGURE_RANGES``, in the key's SI
+    unit): each refusal one ``InputError`` naming the file, the line and the key."""
+    nodes = yaml_guard.read_mapping(path, KALIBR_KEYS)
+    need = [k for k in KALIBR_KEYS if k != "update_rate"]
+    if any(k not in nodes for k in need):
+        raise InputError(f"{path}: a Kalibr imu.yaml needs {', '.join(need)} "
+                         f"(missing: {', '.join(k for k in need if k not in nodes)})")
+    figures = {}
+    for key, node in nodes.items():
+        name, factor, unit = KALIBR_KEYS[key]
+        x = yaml_guard.number(path, key, node)
+        where = f"{path}: line {node.start_mark.line + 1}: {key}"
+        lo, hi, _, _ = FIGURE_RANGES[name]
+        if not ((x == 0.0 and name != "rate_hz") or lo / factor <= x <= hi / factor):  # the key's own units
+            raise InputError(f"{where} = {x!r} {unit} is out of range: {range_text(name, 1.0 / factor, unit)}")
+        figures[name] = x * factor
+    return Datasheet(**figures)
 
 
 def describe(ds: Datasheet) -> list:

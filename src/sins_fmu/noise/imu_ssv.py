@@ -24,6 +24,7 @@ B is the flicker-floor coefficient, not the Gauss-Markov std (``sins_core.noise.
 
 from __future__ import annotations
 
+import math
 import warnings
 
 from sins_core.noise import AllanCoefficients
@@ -33,6 +34,45 @@ from ..ssp import ssv_values, write_ssv
 from .records import CHANNELS
 
 PARAMS = ("N", "B", "t_c", "K", "Q", "q")
+
+#: The stated range of every noise coefficient (SI, per kind): ``(smallest nonzero, largest)``;
+#: 0 is allowed (no such term) except for ``t_c`` (the Imu's minimum 1e-6 s up to 1e9 s, 32
+#: years).  The largest values lie far beyond any sensor (a gyro ARW of 1 rad/sqrt(s) is 3438
+#: deg/sqrt(h), a consumer MEMS's is 0.3) and contain the stated ranges of ``imu_spec``'s
+#: datasheet figures; the smallest keep subnormal numbers (1e-320) out of the closed-form Allan
+#: variance and the synthesis.
+COEF_RANGES = {
+    "gyro": {"N": (1e-15, 1.0), "B": (1e-15, 10.0), "t_c": (1e-6, 1e9), "K": (1e-15, 1.0),
+             "Q": (1e-15, 1.0), "q": (1e-15, 1.0)},
+    "accel": {"N": (1e-15, 100.0), "B": (1e-15, 1e3), "t_c": (1e-6, 1e9), "K": (1e-15, 100.0),
+              "Q": (1e-15, 100.0), "q": (1e-15, 100.0)},
+}
+
+
+def coefficient_range_text(kind: str, coefficient: str) -> str:
+    lo, hi = COEF_RANGES[kind][coefficient]
+    zero = "" if coefficient == "t_c" else "0 or "
+    return f"{zero}from {lo:g} to {hi:g} {dict((c, u) for _, c, _, u in _PARAM_SPEC[kind])[coefficient]}"
+
+
+def check_coefficient(kind: str, coefficient: str, value, label: str) -> float:
+    """``value`` of ``coefficient`` (N, B, t_c, K, Q, q) of a ``kind`` (gyro, accel) channel as a
+    float within ``COEF_RANGES``, else an ``InputError`` naming ``label`` and the value."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{label} = {value!r} is not a number")
+    x = float(value)
+    lo, hi = COEF_RANGES[kind][coefficient]
+    if not math.isfinite(x) or not ((x == 0.0 and coefficient != "t_c") or lo <= x <= hi):
+        raise InputError(f"{label} = {x!r} is out of range: {coefficient_range_text(kind, coefficient)}")
+    return x
+
+
+def check_coefficients(channel: str, coef: AllanCoefficients, label: str) -> AllanCoefficients:
+    """``coef`` of ``channel`` (e.g. gyro_x) with every coefficient in ``COEF_RANGES``."""
+    kind = channel.split("_")[0]
+    for k in PARAMS:
+        check_coefficient(kind, k, getattr(coef, k), f"{label}: {channel} {k}")
+    return coef
 
 #: (prefix, coefficient, suffix, SSV unit) -> parameter ``{kind}_{prefix}_{axis}{suffix}``.
 _PARAM_SPEC = {
