@@ -22,7 +22,7 @@ run: build
 	$(VENV)/bin/sins-fmu run ssp/loop.ssp --ssv ssp/ideal_sensors.ssv --out results/loop_ideal
 
 # no preload: the FMU binaries carry the fix of pythonfmu's exit-time heap corruption themselves
-# (sins_fmu.fmufix), so the tests run the way users' Python hosts do
+# (sins_compat.pythonfmu_binary), so the tests run the way users' Python hosts do
 test: $(STAMP) host
 	$(VENV)/bin/ruff check src tests bench
 	$(PY) -m pytest -q

@@ -62,7 +62,7 @@ class FakeErrors:
         return np.array([np.cos(lat0) * np.cos(lon0), np.cos(lat0) * np.sin(lon0), np.sin(lat0)])
 
     @staticmethod
-    def navigation_errors(truth, ins, grid_normal):
+    def navigation_errors(truth, ins, grid_normal, earth_model=0):
         d = {k: np.asarray(ins[k]) - np.asarray(truth[k]) for k in
              ("r_e_x_m", "r_e_y_m", "r_e_z_m", "alt_m", "q_be_1", "q_be_2", "q_be_3")}
         return {"pitch_deg": np.degrees(d["q_be_1"]), "roll_deg": np.degrees(d["q_be_2"]),

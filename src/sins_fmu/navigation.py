@@ -108,9 +108,8 @@ class NavigationErrors(Observer):
                  for r in batch]
         truth = {k: np.array([t[k] for t, _ in named]) for k in named[0][0]}
         ins = {k: np.array([i[k] for _, i in named]) for k in named[0][1]}
-        # the Earth model only where it is not the sphere: an errors module may predate it
-        kw = {"earth_model": self.earth_model} if self.earth_model else {}
-        err = self.errors_module.navigation_errors(truth, ins, self.grid_normal_e, **kw)
+        err = self.errors_module.navigation_errors(truth, ins, self.grid_normal_e,
+                                                   earth_model=self.earth_model)
         cols = [np.asarray(err[k], dtype=float).reshape(-1).tolist() for k in self.keys]
         out = [list(vals) for vals in zip(*cols)]
         maxabs = self.maxabs

@@ -47,6 +47,18 @@ def test_wheel_holds_every_source_file(wheel):
     assert not missing, missing
 
 
+def test_wheel_version_and_licence_are_the_packages(wheel):
+    """One version (``sins_fmu.__version__``) and one licence text (``LICENSE``) for the wheel's
+    metadata and the package."""
+    import sins_fmu  # noqa: PLC0415 - the checkout's package, after conftest put src/ first
+
+    z = zipfile.ZipFile(wheel)
+    meta = next(n for n in z.namelist() if n.endswith(".dist-info/METADATA"))
+    assert f"Version: {sins_fmu.__version__}" in z.read(meta).decode().splitlines()
+    lic = [n for n in z.namelist() if ".dist-info/licenses/" in n]
+    assert [z.read(n).decode() for n in lic] == [(ROOT / "LICENSE").read_text()]
+
+
 def test_installed_kit_builds_and_runs_from_empty_folders(wheel, tmp_path):
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)

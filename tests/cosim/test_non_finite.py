@@ -106,8 +106,8 @@ class NanErrors:
     def grid_normal_e(self, *a):
         return self.base.grid_normal_e(*a)
 
-    def navigation_errors(self, truth, ins, grid_normal):
-        err = dict(self.base.navigation_errors(truth, ins, grid_normal))
+    def navigation_errors(self, truth, ins, grid_normal, earth_model=0):
+        err = dict(self.base.navigation_errors(truth, ins, grid_normal, earth_model))
         err["north_m"] = np.where(np.asarray(truth["lat_rad"]) > self.LAT, np.nan, err["north_m"])
         return err
 

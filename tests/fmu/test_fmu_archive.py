@@ -14,6 +14,7 @@ import zipfile
 import pytest
 from fmpy import read_model_description
 
+from repo_paths import ROOT
 from sins_compat import pythonfmu_binary
 from sins_fmu.fmubuild import native
 from sins_fmu.fmubuild.build import SLAVES, build_fmu
@@ -53,6 +54,7 @@ def test_licenses_ours_and_pythonfmus(fmu):
     z = zipfile.ZipFile(path)
     ours = z.read("licenses/LICENSE.txt").decode()
     assert ours.startswith("BSD 2-Clause License") and "Redistributions in binary form" in ours
+    assert ours == (ROOT / "LICENSE").read_text()       # the repository's one licence text
     dist = metadata.distribution("pythonfmu")
     lic = next(f for f in dist.files if f.name.upper().startswith("LICENSE"))
     assert z.read("licenses/pythonfmu-LICENSE.txt").decode() == lic.read_text()

@@ -5,8 +5,9 @@ co-simulation FMUs Gauss-Seidel in dependency order and records its outputs to `
 ``summary.json``; what a particular system adds (error columns, events, plots) comes in as
 observers (``observer.Observer``). Modules: ``setup`` (preparation), ``fmi`` (instances, bare
 calls), ``plan`` (the typed step plan), ``stepper`` (the plan compiled to straight-line code),
-``master`` (the loop), ``observer``, ``events``, ``fmulog``, ``results``.
+``master`` (the loop), ``observer``, ``events``, ``finite`` (non-finite values at output points),
+``fmulog``, ``results``.
 
-May import: fmpy, numpy, tqdm and sins_fmu's SSP/parameter I/O modules (errors, fileio, archive,
-build, modeldesc, parameters, ssd). Never sins_core, the CLI, or the studies; no component names.
+May import: fmpy, numpy, tqdm and sins_fmu's exceptions, fileio, tempdirs and SSP modules
+(``sins_fmu.ssp``). Never sins_core, the CLI, or the studies; no component names.
 """

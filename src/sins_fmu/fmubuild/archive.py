@@ -26,32 +26,9 @@ from xml.etree import ElementTree
 
 from sins_compat.pythonfmu_binary import WRAPPED_LIBRARY
 
-from ..locations import default_root
+from ..locations import checkout_root, default_root
 from . import native
 
-LICENSE = """BSD 2-Clause License
-
-Copyright (c) the sins-fmu authors
-
-Redistribution and use in source and binary forms, with or without modification, are permitted
-provided that the following conditions are met:
-
-1. Redistributions of source code must retain the above copyright notice, this list of
-   conditions and the following disclaimer.
-
-2. Redistributions in binary form must reproduce the above copyright notice, this list of
-   conditions and the following disclaimer in the documentation and/or other materials provided
-   with the distribution.
-
-THIS SOFTWARE IS PROVIDED BY THE COPYRIGHT HOLDERS AND CONTRIBUTORS "AS IS" AND ANY EXPRESS OR
-IMPLIED WARRANTIES, INCLUDING, BUT NOT LIMITED TO, THE IMPLIED WARRANTIES OF MERCHANTABILITY AND
-FITNESS FOR A PARTICULAR PURPOSE ARE DISCLAIMED. IN NO EVENT SHALL THE COPYRIGHT HOLDER OR
-CONTRIBUTORS BE LIABLE FOR ANY DIRECT, INDIRECT, INCIDENTAL, SPECIAL, EXEMPLARY, OR CONSEQUENTIAL
-DAMAGES (INCLUDING, BUT NOT LIMITED TO, PROCUREMENT OF SUBSTITUTE GOODS OR SERVICES; LOSS OF USE,
-DATA, OR PROFITS; OR BUSINESS INTERRUPTION) HOWEVER CAUSED AND ON ANY THEORY OF LIABILITY, WHETHER
-IN CONTRACT, STRICT LIABILITY, OR TORT (INCLUDING NEGLIGENCE OR OTHERWISE) ARISING IN ANY WAY OUT
-OF THE USE OF THIS SOFTWARE, EVEN IF ADVISED OF THE POSSIBILITY OF SUCH DAMAGE.
-"""
 PACKAGES = ("sins-fmu", "pythonfmu", "fmpy", "numpy", "scipy", "numba")
 _TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 
@@ -72,6 +49,15 @@ def dist_license(dist: str) -> str:
             if text:
                 return text
     raise ArchiveError(f"{dist}'s installed metadata holds no licence file")
+
+
+def project_license() -> str:
+    """The kit's own licence: ``LICENSE`` of the checkout, else of the installed metadata (the
+    one text, ``license-files`` in pyproject.toml)."""
+    root = checkout_root()
+    if root is not None and (root / "LICENSE").is_file():
+        return (root / "LICENSE").read_text()
+    return dist_license("sins-fmu")
 
 
 def _version(dist: str) -> str:
@@ -161,7 +147,7 @@ def finish_archive(fmu_path: Path, name: str) -> native.Bootstrap:
         if conventions.is_file():
             zout.writestr("documentation/conventions.md", conventions.read_bytes())
         zout.writestr("documentation/provenance.json", json.dumps(provenance(boot), indent=2) + "\n")
-        zout.writestr("licenses/LICENSE.txt", LICENSE)
+        zout.writestr("licenses/LICENSE.txt", project_license())
         zout.writestr("licenses/pythonfmu-LICENSE.txt", dist_license("pythonfmu"))
     tmp.replace(fmu_path)
     return boot
