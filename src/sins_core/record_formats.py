@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .record_guard import decode_text, load_npz, npz_meta, parse_number
+from .record_guard import MAX_META_CHARS, decode_text, load_npz, npz_meta, parse_number
 from .record_type import ARCSEC, G_STANDARD, KINDS, Record, RecordError, check_nodes, fail
 
 _DEG = math.pi / 180.0
@@ -39,9 +39,77 @@ for _i, _a in enumerate("xyz"):
     CHANNELS[f"dv_{_a}"] = ("accel", "increment", _i)
     CHANNELS[f"g_{_a}"] = ("gyro", None, _i)   # quantity from the header line "# kind = ..."
     CHANNELS[f"a_{_a}"] = ("accel", None, _i)  # or the kind parameter
+#: the sensor channels a ``# channels = ...`` line names (gyro x y z, accelerometer x y z)
+SENSOR_CHANNELS = tuple(f"{s}_{a}" for s in ("gyro", "accel") for a in "xyz")
 TIME_COLUMNS = ("t", "time")
 AUX_COLUMNS = ("alt_aid",)  # [m]
 TRUTH_PREFIX = "truth_"     # truth_<Trajectory output name>, SI unit of the name
+#: metadata whose value is a JSON object (the Ins parameters the recorder writes; docs/playback.md)
+JSON_META_KEYS = ("ins_parameters",)
+MAX_JSON_META_CHARS = MAX_META_CHARS  # of one such value (the recorder's: a few kB)
+MAX_JSON_DEPTH = 32                   # nesting of its arrays and objects (the recorder's: 1)
+MAX_JSON_INT_DIGITS = 20              # digits of one of its integers (a 64-bit integer has 19)
+
+
+class _JsonBound(ValueError):
+    """A JSON number beyond what ``check_json_meta`` accepts."""
+
+
+def _json_int(text: str) -> int:
+    if len(text.lstrip("-")) > MAX_JSON_INT_DIGITS:
+        raise _JsonBound(f"an integer of {len(text.lstrip('-'))} digits (at most {MAX_JSON_INT_DIGITS})")
+    return int(text)
+
+
+def _json_float(text: str) -> float:
+    x = float(text)
+    if not math.isfinite(x):
+        raise _JsonBound(f"the number {text[:20]}{'...' if len(text) > 20 else ''} is beyond the range of a float")
+    return x
+
+
+def _json_constant(name: str):
+    raise _JsonBound(f"{name} is not a JSON number")
+
+
+_JSON_TOKENS = re.compile(r'"(?:[^"\\]|\\.)*"?|([\[\]{}])')
+
+
+def _json_depth(text: str, limit: int) -> int:
+    """The nesting of arrays and objects in ``text`` (brackets inside strings skipped), counted
+    without recursion up to the first level over ``limit``."""
+    depth = deepest = 0
+    for m in _JSON_TOKENS.finditer(text):
+        b = m.group(1)
+        if b:
+            depth += 1 if b in "[{" else -1
+            deepest = max(deepest, depth)
+            if deepest > limit:
+                break
+    return deepest
+
+
+def check_json_meta(source: str, where: str, key: str, text) -> dict:
+    """The JSON object of metadata ``key`` (``JSON_META_KEYS``), checked before and while it is
+    parsed: at most ``MAX_JSON_META_CHARS`` characters and ``MAX_JSON_DEPTH`` levels, integers of
+    at most ``MAX_JSON_INT_DIGITS`` digits, finite numbers, an object; else RecordError naming
+    ``source`` and ``where`` (e.g. ``line 3``)."""
+    head = f"{source}: {where}: metadata {key}"
+    if not isinstance(text, str):
+        raise RecordError(f"{head} must be a JSON text, got {type(text).__name__}")
+    if len(text) > MAX_JSON_META_CHARS:
+        raise RecordError(f"{head} is {len(text)} characters, over the limit of {MAX_JSON_META_CHARS}")
+    if _json_depth(text, MAX_JSON_DEPTH) > MAX_JSON_DEPTH:
+        raise RecordError(f"{head} nests arrays and objects deeper than {MAX_JSON_DEPTH} levels")
+    try:
+        value = json.loads(text, parse_int=_json_int, parse_float=_json_float, parse_constant=_json_constant)
+    except _JsonBound as e:
+        raise RecordError(f"{head} holds {e}") from None
+    except (ValueError, RecursionError) as e:
+        raise RecordError(f"{head} is not JSON ({str(e)[:100]})") from None
+    if not isinstance(value, dict):
+        raise RecordError(f"{head} must be a JSON object, got {type(value).__name__}")
+    return value
 
 
 # --------------------------------------------------------------------------------------------
@@ -64,8 +132,24 @@ def _csv_unit(source, name, unit, sensor, quantity, override, line=1):
     return table[unit]
 
 
+def _held_channels(source, line, text) -> list:
+    """The channel names of a ``# channels = gyro_x,...`` line (each of ``SENSOR_CHANNELS``, once)."""
+    names = [c.strip() for c in str(text).split(",")]
+    bad = [c for c in names if c not in SENSOR_CHANNELS]
+    if bad or not names:
+        fail(source, line, f"'# channels = {text}' names {', '.join(map(repr, bad)) or 'nothing'}, not "
+             f"one of {', '.join(SENSOR_CHANNELS)}")
+    twice = sorted({c for c in names if names.count(c) > 1})
+    if twice:
+        fail(source, line, f"'# channels = {text}' names {', '.join(twice)} twice")
+    return names
+
+
 def read_csv(path, kind: str = "auto", gyro_unit: str = "auto", accel_unit: str = "auto") -> Record:
-    """Read our CSV format (docs/playback.md)."""
+    """Read our CSV format (docs/playback.md).  A record of some channels (one gyro on a rate
+    table) names them in a ``# channels = gyro_x,...`` line before the header and may leave the
+    others' columns out: they are read as zeros, as ``sins-fmu allan synth`` writes them, and the
+    Allan analysis takes only the channels named."""
     source = str(path)
     meta, meta_lines, header, header_line, rows = {}, {}, None, 0, []
     with open(path, "rb") as f:
@@ -83,6 +167,8 @@ def read_csv(path, kind: str = "auto", gyro_unit: str = "auto", accel_unit: str 
                 k = k.strip()
                 if k in meta:  # the last one winning would silently change e.g. the axes
                     fail(source, lineno, f"'# {k} = ...' appears twice (first on line {meta_lines[k]})")
+                if k in JSON_META_KEYS:
+                    check_json_meta(source, f"line {lineno}", k, v.strip())
                 meta[k], meta_lines[k] = v.strip(), lineno
             continue
         if header is None:
@@ -149,9 +235,16 @@ def read_csv(path, kind: str = "auto", gyro_unit: str = "auto", accel_unit: str 
         if got and len(got) != 6:
             missing = [f"{s}_{'xyz'[a]}" for s in ("gyro", "accel") for a in range(3)
                        if (s, a) not in got]
-            fail(source, header_line, f"{q} channels incomplete: missing {', '.join(missing)}")
-        if got:
-            quantities[q] = [chans[(q, s, a)] for s in ("gyro", "accel") for a in range(3)]
+            if "channels" not in meta:
+                fail(source, header_line, f"{q} channels incomplete: missing {', '.join(missing)} (a record of "
+                     f"some channels names them in a '# channels = gyro_x,...' line before the header)")
+            held = _held_channels(source, meta_lines["channels"], meta["channels"])
+            lacking = [c for c in held if c in missing]
+            if lacking:
+                fail(source, meta_lines["channels"], f"'# channels = {meta['channels']}' names "
+                     f"{', '.join(lacking)}, for which the header has no {q} column")
+        if got:  # a channel the '# channels' line leaves out and the header lacks: zeros
+            quantities[q] = [chans.get((q, s, a)) for s in ("gyro", "accel") for a in range(3)]
     if not quantities:
         fail(source, header_line, "no gyro/accelerometer channels")
     ncol = len(header)
@@ -173,7 +266,8 @@ def read_csv(path, kind: str = "auto", gyro_unit: str = "auto", accel_unit: str 
         lines[k] = lineno
     rec = Record(source, "csv", data[:, tcol].copy(), lines)
     for q, cols in quantities.items():
-        arr = np.stack([data[:, i] * f if f != 1.0 else data[:, i] for i, f in cols], axis=1)
+        arr = np.stack([np.zeros(len(rows)) if c is None else data[:, c[0]] * c[1] if c[1] != 1.0
+                        else data[:, c[0]] for c in cols], axis=1)
         if q == "rate":
             rec.rate = arr
         else:
@@ -254,6 +348,9 @@ def read_npz(path) -> Record:
         raise RecordError(f"{source}: array 't_s' has shape {z['t_s'].shape}, expected (n,)")
     t = _npz_array(z, "t_s", (n,), source)
     meta = npz_meta(z, source)
+    for k in JSON_META_KEYS:
+        if k in meta:
+            check_json_meta(source, "member 'meta'", k, meta[k])
     rec = Record(source, "npz", t, np.arange(1, n + 1), meta=meta)
     for key in ("rate", "incr"):
         if key in z:

@@ -1,5 +1,7 @@
 """sins_core.records: readers, checks, axis mapping, conservative resampling (no FMI)."""
+import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -90,6 +92,84 @@ def test_bad_csv_header(tmp_path, header, match):
     with pytest.raises(RecordError, match=match):
         records.read_csv(f)
 
+
+
+# ---- metadata and records of some channels ---------------------------------------------------
+
+_HEAD6 = "t[s],gyro_x[rad/s],gyro_y[rad/s],gyro_z[rad/s],accel_x[m/s2],accel_y[m/s2],accel_z[m/s2]\n"
+_ROWS6 = "".join(f"{k * 0.01!r},1,1,1,1,1,1\n" for k in range(6))
+
+
+@pytest.mark.parametrize("value, words", [
+    ("[" * 100000 + "]" * 100000, "line 2: metadata ins_parameters nests arrays and objects deeper than 32 levels"),
+    ('{"a": ' + "[" * 33 + "]" * 33 + "}", "deeper than 32 levels"),
+    ('{"Ins.seed": ' + "1" * 5000 + "}", "line 2: metadata ins_parameters holds an integer of 5000 digits "
+                                         "(at most 20)"),
+    ('{"Ins.seed": -' + "9" * 21 + "}", "an integer of 21 digits"),
+    ('{"Ins.alt0_m": 1e999}', "holds the number 1e999 is beyond the range of a float"),
+    ('{"Ins.alt0_m": NaN}', "holds NaN is not a JSON number"),
+    ('{"Ins.alt0_m": -Infinity}', "holds -Infinity is not a JSON number"),
+    ('{"s": "' + "x" * (1 << 20) + '"}', "characters, over the limit of 1048576"),
+    ('{"Ins.alt0_m": 1', "metadata ins_parameters is not JSON"),
+    ("[1, 2]", "metadata ins_parameters must be a JSON object, got list"),
+])
+def test_ins_parameters_metadata_is_bounded(tmp_path, value, words):
+    """The JSON of '# ins_parameters' (and of the npz meta's ins_parameters) is checked by the
+    reader: before, 100 000 brackets gave a RecursionError and 5000 digits a ValueError (Python's
+    integer limit) where the playback parsed it."""
+    f = tmp_path / "m.csv"
+    f.write_text("# comment\n# ins_parameters = " + value + "\n" + _HEAD6 + _ROWS6)
+    with pytest.raises(RecordError, match=re.escape(words)) as e:
+        records.read_record(f)
+    assert str(e.value).startswith(f"{f}: line 2: metadata ins_parameters") and "\n" not in str(e.value)
+    n = records.write_npz(tmp_path / "m.npz", 0.01 * np.arange(6), rate=np.ones((6, 6)),
+                          meta={"ins_parameters": value})
+    with pytest.raises(RecordError, match=re.escape(words.replace("line 2", "member 'meta'"))):
+        records.read_record(n)
+
+
+def test_ins_parameters_metadata_as_the_recorder_writes_it(tmp_path):
+    params = {"Ins.lat0_rad": 0.9, "Ins.seed": 12345678901234567890, "Ins.algorithm": "switching",
+              "Ins.aid": True, "Ins.alt0_m": -1.5e-300, "Ins.nested": {"a": [[1, 2], {"b": "[[[{"}]}}
+    text = json.dumps(params)
+    for f in (records.write_csv(tmp_path / "r.csv", 0.01 * np.arange(6), rate=np.ones((6, 6)),
+                                meta={"ins_parameters": text}),
+              records.write_npz(tmp_path / "r.npz", 0.01 * np.arange(6), rate=np.ones((6, 6)),
+                                meta={"ins_parameters": text})):
+        rec = records.read_record(f)
+        assert rec.meta["ins_parameters"] == text and json.loads(rec.meta["ins_parameters"]) == params
+
+
+def test_csv_of_some_channels(tmp_path):
+    """One gyro on a rate table: '# channels = gyro_x' and its column alone; the others read as
+    zeros (as allan synth writes them).  Without the line, or naming a channel without a
+    column, refused naming the line."""
+    rows = "".join(f"{k * 0.01!r},{10.0 + k!r}\n" for k in range(6))
+    f = tmp_path / "one.csv"
+    f.write_text("# kind = rate\n# channels = gyro_x\nt[s],gyro_x[deg/s]\n" + rows)
+    rec = records.read_record(f)
+    assert rec.kind == "rate" and rec.rate.shape == (6, 6)
+    assert np.array_equal(rec.rate[:, 0], (10.0 + np.arange(6)) * (math.pi / 180.0))
+    assert np.array_equal(rec.rate[:, 1:], np.zeros((6, 5)))
+    two = tmp_path / "two.csv"
+    two.write_text("# channels = accel_z, gyro_y\nt[s],dv_z[m/s],dtheta_y[arcsec]\n"
+                   + "".join(f"{k * 0.01!r},{k * 1e-3!r},{k!r}\n" for k in range(6)))
+    rec = records.read_record(two)
+    assert rec.kind == "increment"
+    assert np.array_equal(rec.incr[:, 5], np.arange(6) * 1e-3)
+    assert np.array_equal(rec.incr[:, 1], np.arange(6) * (math.pi / 180.0 / 3600.0))
+    assert not rec.incr[:, [0, 2, 3, 4]].any()
+    for meta, words in (("", "line 2: rate channels incomplete: missing gyro_y, gyro_z, accel_x, accel_y, "
+                             "accel_z (a record of some channels names them in a '# channels"),
+                        ("# channels = gyro_x,gyro_y\n", "line 2: '# channels = gyro_x,gyro_y' names gyro_y, for "
+                                                         "which the header has no rate column"),
+                        ("# channels = gyro_x,gyro_q\n", "line 2: '# channels = gyro_x,gyro_q' names 'gyro_q', "
+                                                         "not one of gyro_x"),
+                        ("# channels = gyro_x,gyro_x\n", "line 2: '# channels = gyro_x,gyro_x' names gyro_x twice")):
+        bad = tmp_path / "bad.csv"
+        bad.write_text("# kind = rate\n" + meta + "t[s],gyro_x[deg/s]\n" + rows)
+        with pytest.raises(RecordError, match=re.escape(f"{bad}: {words}")):
+            records.read_record(bad)
 
 def _psins_slice(tmp_path, first=0, n=400):
     lines = LASERGYRO.read_text().splitlines()
