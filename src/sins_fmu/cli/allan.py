@@ -45,11 +45,12 @@ import numpy as np
 
 from sins_core import records as playback_records
 from sins_core.noise import AllanCoefficients, synthesize
+from sins_core.record_type import MAX_ABS_VALUE
 
 from ..exceptions import InputError
 from ..fileio import atomic_path, atomic_write_text
 from ..noise.analysis import analyse_record
-from ..noise.imu_ssv import read_imu_ssv, write_imu_ssv
+from ..noise.imu_ssv import check_coefficients, read_imu_ssv, write_imu_ssv
 from ..noise.plots import plot_allan, plot_signals
 from ..noise.readoff import allan_json, datasheet_lines
 from ..noise.records import CHANNELS, FORMATS, read_record
@@ -162,20 +163,50 @@ def parse_coef_specs(specs) -> dict:
         except ValueError as e:
             raise InputError(f"--coef {spec!r}: {e}") from None
         for c in chans:
-            out[c] = coef
+            out[c] = check_coefficients(c, coef, f"--coef {spec!r}")
     return out
 
 
-def synthesize_channels(coefs: dict, rate_hz: float, duration_s: float, seed: int):
-    """-> (t_s, ``{channel: increments}``) of noise for zero motion (``sins_core.noise``)."""
-    for name, v in (("--rate", rate_hz), ("--duration", duration_s)):
-        if not (math.isfinite(v) and v > 0):
-            raise InputError(f"{name} {v!r} must be finite and > 0")
-    n = int(round(duration_s * rate_hz))
+#: the most samples ``allan synth`` makes (--duration x --rate): 10^7 samples of six channels are
+#: 480 MB of increments and about 4 GB while the CSV is written; the synthesis takes ~30 us a step
+MAX_SYNTH_SAMPLES = 10_000_000
+
+
+def _bytes_text(n: float) -> str:
+    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"):
+        if n < 1024.0 or unit == "EiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024.0
+    return f"{n:.3g} EiB"  # pragma: no cover - the loop returns
+
+
+def synthesize_channels(coefs: dict, rate_hz: float, duration_s: float, seed: int, record_range: bool = True):
+    """-> (t_s, ``{channel: increments}``) of noise for zero motion (``sins_core.noise``).
+    ``rate_hz`` within ``1 / DT_RANGE_S`` (the sampling intervals ``allan fit`` analyses),
+    ``duration_s`` up to ``MAX_ABS_VALUE`` (the time stamps the record readers take), at most
+    ``MAX_SYNTH_SAMPLES`` samples; with ``record_range`` the increments are checked against
+    ``MAX_ABS_VALUE`` before they are returned (a record the kit's own readers would refuse is
+    never written)."""
+    if not (math.isfinite(rate_hz) and rate_hz > 0 and DT_RANGE_S[0] <= 1.0 / rate_hz <= DT_RANGE_S[1]):
+        raise InputError(f"--rate {float(rate_hz)!r} Hz must be from {1.0 / DT_RANGE_S[1]:g} to "
+                         f"{1.0 / DT_RANGE_S[0]:g} Hz")
+    if not (math.isfinite(duration_s) and 0 < duration_s <= MAX_ABS_VALUE):
+        raise InputError(f"--duration {float(duration_s)!r} s must be > 0 and at most {MAX_ABS_VALUE:g} s")
+    samples = duration_s * rate_hz
+    if samples > MAX_SYNTH_SAMPLES + 0.5:
+        raise InputError(f"--duration {float(duration_s)!r} s at --rate {float(rate_hz)!r} Hz is {samples:.4g} "
+                         f"samples, whose increments alone would need {_bytes_text(samples * len(coefs) * 8.0)}: "
+                         f"at most {MAX_SYNTH_SAMPLES} samples (--duration x --rate)")
+    n = int(round(samples))
     if n < 1:
-        raise InputError(f"--duration {duration_s!r} s at --rate {rate_hz!r} Hz gives no sample")
+        raise InputError(f"--duration {float(duration_s)!r} s at --rate {float(rate_hz)!r} Hz gives no sample")
     chans = list(coefs)
     x = synthesize([coefs[c] for c in chans], np.random.default_rng(seed), 1.0 / rate_hz, n)
+    big = np.flatnonzero(~(np.abs(x) <= MAX_ABS_VALUE).all(axis=1)) if record_range else ()
+    if len(big):
+        k = int(big[0])
+        raise InputError(f"the synthesized increments reach {float(np.max(np.abs(x[k]))):g} at sample {k + 1}, "
+                         f"beyond the +-{MAX_ABS_VALUE:g} a record may hold: lower the coefficients or --duration")
     t = np.arange(1, n + 1) / rate_hz
     return t, {c: x[:, i] for i, c in enumerate(chans)}
 
@@ -365,7 +396,8 @@ def _fit(args) -> int:
         stem = args.file.stem
         path = plot_allan(fits, synth, out / f"allan_{stem}.png", title=stem, reps=args.reps)
         print(f"figure   {path}")
-        t, inc = synthesize_channels(coefs, rec.rate_hz, min(rec.duration_s, 60.0), args.seed)
+        t, inc = synthesize_channels(coefs, rec.rate_hz, min(rec.duration_s, 60.0, MAX_SYNTH_SAMPLES / rec.rate_hz),
+                                     args.seed, record_range=False)
         rates = {c: v * rec.rate_hz for c, v in inc.items()}
         path = plot_signals(t, rates, out / f"synth_{stem}.png",
                             title=f"synthesized from the fit of {stem} (first 60 s)")
@@ -378,7 +410,10 @@ def _synth(args) -> int:
     writable_file("--out", args.out)
     if args.plot is not None:
         writable_file("--plot", args.plot)
-    coefs = read_imu_ssv(args.ssv) if args.ssv is not None else parse_coef_specs(args.coef)
+    if args.ssv is not None:
+        coefs = {c: check_coefficients(c, v, str(args.ssv)) for c, v in read_imu_ssv(args.ssv).items()}
+    else:
+        coefs = parse_coef_specs(args.coef)
     t, inc = synthesize_channels(coefs, args.rate, args.duration, args.seed)
     print(f"csv      {write_increments_csv(args.out, t, inc, t0=0.0)}  ({len(t)} samples, "
           f"{', '.join(inc)})")
