@@ -194,7 +194,7 @@ def write_bag(path, t, rate, storage: str = "auto", topic: str = DEFAULT_TOPIC,
     path = Path(path)
     storage = storage_of(path, storage)
     if not math.isfinite(float(t[0])):
-        raise RecordError(f"{path}: the first time {t[0]!r} is not finite")
+        raise RecordError(f"{path}: the first time {float(t[0])!r} is not finite")
     tmpdir = Path(tempfile.mkdtemp(prefix="." + path.name + ".", dir=path.parent))
     try:
         work = tmpdir / path.name

@@ -13,6 +13,9 @@ from sins_core.noise import AllanCoefficients, synthesize
 from sins_core.record_type import MAX_ABS_VALUE
 from sins_fmu.cli import main
 from sins_fmu.cli.allan import MAX_SYNTH_SAMPLES
+from sins_fmu.exceptions import InputError
+from sins_fmu.noise.adev import allan_deviation
+from sins_fmu.noise.imu_spec import Datasheet
 from sins_fmu.noise.imu_ssv import COEF_RANGES, write_imu_ssv
 from sins_fmu.noise.records import read_record
 
@@ -125,3 +128,33 @@ def test_allan_fit_of_one_gyro_in_the_current_dialect(tmp_path, capsys):
     assert docs[0]["channels"] == docs[1]["channels"]
     assert docs[0]["channels"]["gyro_x"]["readoff"]["N"] == pytest.approx(N, rel=0.05)
     assert docs[0]["channels"]["gyro_x"]["fit"]["N"] == pytest.approx(N, rel=0.10)
+
+
+def test_messages_print_plain_numbers(tmp_path):
+    """Values that are numpy scalars print as plain numbers (numpy 2's repr is 'np.float64(0.02)')."""
+    old = tmp_path / "old.csv"
+    rows = [0.01 * k for k in range(20)]
+    rows[7] = rows[6]
+    old.write_text("t_s,gx[rad/s]\n" + "".join(f"{t!r},0.0\n" for t in rows))
+    with pytest.raises(InputError) as e:
+        read_record(old)
+    assert str(e.value) == f"{old}: line 9: duplicated time t_s = 0.06 after 0.06"
+    rows = [0.01 * k for k in range(20)]
+    rows[7] = 0.075
+    old.write_text("t_s,gx[rad/s]\n" + "".join(f"{t!r},0.0\n" for t in rows))
+    with pytest.raises(InputError, match=r"line 9: non-uniform sampling: step 0\.01\d* s to t_s = 0\.075 ") as e:
+        read_record(old)
+    assert "np." not in str(e.value)
+    for kw, words in (({"arw": np.float64("nan")}, "datasheet figure arw = nan is not a finite number"),
+                      ({"vrw": np.float64(-1.0)}, "datasheet figure vrw = -1.0 must be >= 0"),
+                      ({"t_c": np.float64(-2.0)}, "correlation times t_c = -2.0 s, accel_t_c = 0.0 s"),
+                      ({"rate_hz": np.float64(0.0)}, "rate = 0.0 Hz must be > 0")):
+        with pytest.raises(InputError) as e:
+            Datasheet(**kw)
+        assert words in str(e.value) and "np." not in str(e.value)
+    with pytest.raises(InputError) as e:
+        allan_deviation(np.zeros(100), np.float64("inf"))
+    assert "sampling rate inf Hz" in str(e.value) and "np." not in str(e.value)
+    with pytest.raises(InputError) as e:
+        allan_deviation(np.zeros(100), 10.0, taus=np.array([0.01]))
+    assert "taus [0.01] must be at least one sample" in str(e.value)

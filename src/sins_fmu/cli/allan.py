@@ -348,7 +348,7 @@ def _read_checked(path, fmt, topic="auto", stamp="header", notes=None):
     except (csv.Error, ValueError, ArithmeticError, RecursionError, MemoryError, UnicodeError) as e:
         raise InputError(f"{path}: not a readable record ({type(e).__name__}: {str(e)[:200]})") from None
     if not DT_RANGE_S[0] <= rec.dt_s <= DT_RANGE_S[1]:
-        raise InputError(f"{path}: sampling interval {rec.dt_s!r} s is outside {DT_RANGE_S[0]:g} to "
+        raise InputError(f"{path}: sampling interval {float(rec.dt_s)!r} s is outside {DT_RANGE_S[0]:g} to "
                          f"{DT_RANGE_S[1]:g} s")
     for name, v in rec.channels.items():
         if not np.all(np.isfinite(v)) or not np.all(np.isfinite(v * rec.dt_s)):

@@ -55,7 +55,7 @@ def allan_deviation(x, rate: float, taus=None, source: str = "signal") -> AllanC
     if x.ndim != 1 or not np.all(np.isfinite(x)):
         raise InputError(f"{source}: the signal must be a finite 1-D array")
     if not (math.isfinite(rate) and rate > 0):
-        raise InputError(f"{source}: sampling rate {rate!r} Hz must be finite and > 0")
+        raise InputError(f"{source}: sampling rate {float(rate)!r} Hz must be finite and > 0")
     n = len(x)
     if taus is None:
         taus = default_taus(n, rate)
@@ -64,7 +64,8 @@ def allan_deviation(x, rate: float, taus=None, source: str = "signal") -> AllanC
                              f"(at least {MIN_CLUSTERS} needed)")
     m = np.unique(np.round(np.asarray(taus, dtype=float) * rate).astype(int))
     if len(m) == 0 or m[0] < 1:
-        raise InputError(f"{source}: taus {taus!r} must be at least one sample (1/{rate:g} s)")
+        raise InputError(f"{source}: taus {np.asarray(taus, float).tolist()} must be at least one sample "
+                         f"(1/{rate:g} s)")
     if n // m[-1] < MIN_CLUSTERS:
         raise InputError(f"{source}: {n} samples ({n / rate:g} s) are too few for tau = "
                          f"{m[-1] / rate:g} s: {MIN_CLUSTERS} clusters "
@@ -74,6 +75,7 @@ def allan_deviation(x, rate: float, taus=None, source: str = "signal") -> AllanC
     t_out, adev, _, _ = allantools.oadev(x, rate=rate, data_type="freq", taus=m / rate)
     m_out = np.round(np.asarray(t_out) * rate).astype(int)
     if not np.array_equal(m_out, m):  # pragma: no cover - allantools dropped a tau
-        raise InputError(f"{source}: allantools returned taus {t_out!r} for {m / rate!r}")
+        raise InputError(f"{source}: allantools returned taus {np.asarray(t_out, float).tolist()} for "
+                         f"{(m / rate).tolist()}")
     nc = n // m
     return AllanCurve(m / rate, np.asarray(adev, float), nc, adev / np.sqrt(2.0 * (nc - 1)))

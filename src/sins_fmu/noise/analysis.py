@@ -35,7 +35,7 @@ def analyse_record(record: ImuRecord, tau_min: float | None = None,
     n = len(record.t_s)
     rate = record.rate_hz
     if tau_min is not None and tau_max is not None and not tau_min < tau_max:
-        raise InputError(f"tau_min = {tau_min!r} s must be below tau_max = {tau_max!r} s")
+        raise InputError(f"tau_min = {float(tau_min)!r} s must be below tau_max = {float(tau_max)!r} s")
     if fit_range is not None:
         tau_min, tau_max = None, None
         hi = float(fit_range[1])

@@ -75,7 +75,7 @@ def _check_fixed(fixed) -> dict:
             continue
         x = float(v)
         if not math.isfinite(x) or x < 0 or (k == "t_c" and x == 0):
-            raise InputError(f"fixed coefficient {k} = {v!r} must be finite and >= 0 "
+            raise InputError(f"fixed coefficient {k} = {x!r} must be finite and >= 0 "
                              f"(t_c > 0)")
         out[k] = x
     return out

@@ -145,15 +145,16 @@ class Datasheet:
             v = getattr(self, f.name)
             if f.name != "bi_convention" and (isinstance(v, bool) or not isinstance(v, (int, float))
                                               or not math.isfinite(v)):
-                raise InputError(f"datasheet figure {f.name} = {v!r} is not a finite number")
+                shown = repr(float(v)) if isinstance(v, float) else repr(v)   # a numpy float prints plain
+                raise InputError(f"datasheet figure {f.name} = {shown} is not a finite number")
         for name in ("arw", "vrw", "gyro_bi", "accel_bi", "gyro_rrw", "accel_rrw"):
             if getattr(self, name) < 0:
-                raise InputError(f"datasheet figure {name} = {getattr(self, name)!r} must be >= 0")
+                raise InputError(f"datasheet figure {name} = {float(getattr(self, name))!r} must be >= 0")
         if self.t_c < 0 or self.accel_t_c < 0:
-            raise InputError(f"correlation times t_c = {self.t_c!r} s, accel_t_c = {self.accel_t_c!r} s "
-                             "must be >= 0 (0: chosen)")
+            raise InputError(f"correlation times t_c = {float(self.t_c)!r} s, accel_t_c = "
+                             f"{float(self.accel_t_c)!r} s must be >= 0 (0: chosen)")
         if not self.rate_hz > 0:
-            raise InputError(f"rate = {self.rate_hz!r} Hz must be > 0")
+            raise InputError(f"rate = {float(self.rate_hz)!r} Hz must be > 0")
 
 
 def _adev_min(value: float, convention: str) -> float:

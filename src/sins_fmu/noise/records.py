@@ -173,13 +173,13 @@ def _check_times(source: str, t: np.ndarray, first_line: int) -> float:
     if len(bad):
         k = int(bad[0]) + 1
         what = "duplicated" if d[bad[0]] == 0.0 else "non-monotonic (decreasing)"
-        _fail(source, first_line + k, f"{what} time t_s = {t[k]!r} after {t[k - 1]!r}")
+        _fail(source, first_line + k, f"{what} time t_s = {float(t[k])!r} after {float(t[k - 1])!r}")
     step = float(np.median(d))
     off = np.flatnonzero(np.abs(d - step) > STEP_RTOL * step)
     if len(off):
         k = int(off[0]) + 1
-        _fail(source, first_line + k, f"non-uniform sampling: step {d[k - 1]!r} s to t_s = "
-              f"{t[k]!r} differs from the median step {step!r} s by more than "
+        _fail(source, first_line + k, f"non-uniform sampling: step {float(d[k - 1])!r} s to t_s = "
+              f"{float(t[k])!r} differs from the median step {step!r} s by more than "
               f"{STEP_RTOL:g} relative")
     return step
 

@@ -62,7 +62,7 @@ def synthesize_vectorized(coefs, rng: np.random.Generator, H: float, n_samples: 
                          "sins_core.noise.synthesize")
     n = int(n_samples)
     if n < 1 or n != n_samples:
-        raise InputError(f"n_samples = {n_samples!r} must be a positive integer")
+        raise InputError(f"n_samples = {n_samples} must be a positive integer")
     d = discretize(coefs, H)
     state = new_state(len(coefs), coefs, rng)
     b, x, w = state.gm.copy(), state.rrw.copy(), state.w.copy()
