@@ -115,7 +115,7 @@ def child_ours_short(stop: float, out: str) -> dict:
 
 def child_direct(stop: float) -> dict:
 
-    tp, ip, errs, seed = direct.direct_inputs("pole_crossing", {})
+    tp, ip, errs, seed = direct.direct_inputs(direct.scenario_values("pole_crossing"))
     simulate.run_direct(trajectory.Track(tp), ip, 1.0, imu_errors=errs, seed=seed)    # warm
     t = time.perf_counter()
     simulate.run_direct(trajectory.Track(tp), ip, stop, imu_errors=errs, seed=seed, record_every=100)

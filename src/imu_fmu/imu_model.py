@@ -33,7 +33,7 @@ class Imu(SpecSlave):
     UNITS = {"rad/sqrt(s)": None, "m/s/sqrt(s)": None, "rad/s/sqrt(s)": None, "m/s2/sqrt(s)": None}
     DISPLAY_UNITS = {"deg/sqrt(h)": ("rad/sqrt(s)", 180.0 / math.pi * 60.0)}
     VARIABLES = tuple(
-        [Var("seed", "Integer", "parameter", start=1, min=0, max=2 ** 31 - 1,
+        [Var("seed", "Integer", "parameter", start=imu.DEFAULT_SEED, min=0, max=2 ** 31 - 1,
              description="seed of this instance's random generator: the same seed gives bit-identical noise")]
         + [Var(n, "Real", "parameter", start=v, unit=u, display_unit=du, description=d, min=lo)
            for n, u, du, d, v, lo in _PARAMS]

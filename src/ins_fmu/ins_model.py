@@ -105,11 +105,7 @@ class Ins(SpecSlave):
     )
 
     def on_initialize(self):
-        values = {n: self.value(n) for n, *_ in _PARAMS}
-        values.update({n: self.value(n) for n in ("earth_model", "earth_model_id")})
-        code = self.value("algorithm_code")
-        algorithm = ins.ALGORITHMS[code - 1] if code else self.value("algorithm")
-        p = ins.InsParams(algorithm=algorithm, **values)
+        p = ins.params_from_values(self.value)
         self.core = ins.InsCore(p, self.start_time)     # ValueError names the parameter
         self._in = self.span("omega_ib_b_x_radps", "alt_aid_m")
         self._out = self.span("lat_rad", "psi_free_rad")

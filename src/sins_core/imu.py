@@ -79,6 +79,7 @@ def triad_parameters(table, prefix):
 
 PARAMETERS = triad_parameters(GYRO_PARAMETERS, "gyro") + triad_parameters(ACCEL_PARAMETERS, "accel")
 DEFAULTS = {row[0]: row[4] for row in PARAMETERS}
+DEFAULT_SEED = 1  # the Imu FMU's seed parameter by default
 # every sensor-error parameter (the correlation times are not errors)
 ERROR_PARAMETERS = tuple(row[0] for row in PARAMETERS if "_tc_" not in row[0])
 

@@ -88,6 +88,15 @@ class InsParams:
     earth_model_id: int = 0
 
 
+def params_from_values(value) -> InsParams:
+    """InsParams from parameter values, ``value(name)`` for every field and ``algorithm_code``
+    (the Integer twin of ``algorithm`` for hosts that cannot set Strings: 0 keeps the String, k
+    selects ``ALGORITHMS[k - 1]``): the one mapping of the Ins FMU and the direct runner."""
+    code = int(value("algorithm_code"))
+    values = {f.name: value(f.name) for f in fields(InsParams) if f.name != "algorithm"}
+    return InsParams(algorithm=ALGORITHMS[code - 1] if code else value("algorithm"), **values)
+
+
 def validate(p):
     earth.earth_model_index(p.earth_model, p.earth_model_id)   # ValueError names the parameter
     for f in fields(p):

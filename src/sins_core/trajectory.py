@@ -69,6 +69,12 @@ class TrajectoryParams:
     earth_model_id: int = 0
 
 
+def params_from_values(value) -> TrajectoryParams:
+    """TrajectoryParams from parameter values, ``value(name)`` for every field: the one mapping
+    of the Trajectory FMU and the direct runner."""
+    return TrajectoryParams(**{name: value(name) for name in TrajectoryParams.__dataclass_fields__})
+
+
 def validate(p):
     """Raise ValueError naming the parameter for physically impossible settings."""
     positive = ("earth_radius_m", "g0_mps2", "cruise_speed_mps", "accel_mps2", "accel_ramp_s",

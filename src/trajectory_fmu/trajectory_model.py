@@ -83,9 +83,7 @@ class Trajectory(SpecSlave):
     BLOCK = 512
 
     def on_initialize(self):
-        values = {n: self.value(n) for n, *_ in _PARAMS}
-        values.update({n: self.value(n) for n in ("earth_model", "earth_model_id")})
-        self.track = trajectory.Track(trajectory.TrajectoryParams(**values))  # ValueError names the parameter
+        self.track = trajectory.Track(trajectory.params_from_values(self.value))  # ValueError names the parameter
         self._out = self.span("lat_rad", "dv_z_mps")
         self._block_k0, self._block_h = -1, 0.0
         self._block = np.empty((self.BLOCK, _W))   # refilled in place

@@ -182,7 +182,7 @@ from sins_fmu.studies import direct as D
 sets = {"Trajectory.accel_start_s": 10.0, "Trajectory.accel_mps2": 10.0, "Trajectory.rock_start_s": 10.0,
         "Trajectory.rock_ramp_s": 20.0, "Trajectory.loop_start_s": 60.0, "Ins.align_end_s": 5.0,
         "Ins.align_level_s": 2.0}
-tp, ip, errs, seed = D.direct_inputs("loop", sets)
+tp, ip, errs, seed = D.direct_inputs(D.scenario_values("loop", sets))
 rec, ev = simulate.run_direct(trajectory.Track(tp), ip, 110.0, imu_errors=errs, seed=seed, record_every=50)
 print(json.dumps({"jit": jit.ENABLED, "events": ev,
                   **{k: rec[k].tolist() for k in ("ins_r_e", "ins_q_be", "ins_psi_rad", "ins_algorithm_active")}}))
@@ -238,7 +238,7 @@ def _track(scenario):
     """The scenario's Track; ``name:wgs84`` on the WGS84 Earth model."""
 
     name, _, model = scenario.partition(":")
-    tp, *_ = D.direct_inputs(name, {"Trajectory.earth_model": model} if model else {})
+    tp, *_ = D.direct_inputs(D.scenario_values(name, {"Trajectory.earth_model": model} if model else {}))
     return T.Track(tp)
 
 
@@ -365,7 +365,7 @@ from sins_core import jit, trajectory, trajectory_kernels as TK
 from sins_fmu.studies import direct as D
 out = {"jit": jit.ENABLED}
 for scenario, ta, tb in json.loads(sys.argv[1]):
-    track = trajectory.Track(D.direct_inputs(scenario, {})[0])
+    track = trajectory.Track(D.direct_inputs(D.scenario_values(scenario))[0])
     ta, tb = np.array(ta), np.array(tb)
     rows = np.empty((ta.size, trajectory.ROW_WIDTH))
     TK.truth_block(ta, tb, trajectory.GL_NODES, trajectory.GL_WEIGHTS, np.array(track.breakpoints),

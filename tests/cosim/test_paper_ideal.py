@@ -12,14 +12,14 @@ import pytest
 
 from repo_paths import paper_results
 from sins_core import scenarios
-from sins_fmu.studies.direct import run_direct
+from sins_fmu.studies.direct import run_direct, scenario_values
 
 LIKE_FOR_LIKE = {"pitch": "pitch_output_deg", "roll": "roll_output_deg", "heading": "psi_output_deg",
                  "north": "north_m", "east": "east_m"}
 
 
 def _final(case, stop_s):
-    run = run_direct(case, dict(scenarios.IDEAL_SENSORS), stop_s, scenarios.STEP_S, 100.0)
+    run = run_direct(case, scenario_values(case, scenarios.IDEAL_SENSORS), stop_s, scenarios.STEP_S, 100.0)
     assert run.summary["status"] == "ok"
     return run.summary["final"]
 

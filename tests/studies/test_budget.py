@@ -130,7 +130,7 @@ def test_default_zero_terms_not_run_and_bad_input(tmp_path):
     assert "| accel_nonlin |" in (tmp_path / "budget.md").read_text()
     with pytest.raises(InputError, match="sensor errors itself"):
         budget.error_budget(CASE, sources=[], stop_time=10.0, overrides={"Imu.gyro_bias_x_radps": 1e-9})
-    with pytest.raises(InputError, match="not a scenario"):
+    with pytest.raises(InputError, match="nowhere.ssp: no such SSP file"):
         budget.error_budget("nowhere", sources=[], stop_time=10.0)
     with pytest.raises(InputError, match="whole number of steps"):
         budget.error_budget(CASE, sources=[], stop_time=10.05, step_s=0.1)

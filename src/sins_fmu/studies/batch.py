@@ -45,12 +45,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sins_core import scenarios
-
 from ..cosim.results import write_json
-from ..cosim.setup import prepare
 from ..exceptions import InputError
 from ..fileio import atomic_write_text
+from ..runs import prepare_run
 from ..ssp import parameters as P
 from ..ssp import variable_type
 from . import executor
@@ -206,13 +204,6 @@ def _identity(task: dict) -> dict:
     return json.loads(json.dumps(out))
 
 
-def _start_value(var):
-    start = getattr(var, "start", None)
-    if start in (None, ""):
-        raise InputError(f"parameter {var.name} has no start value")
-    return float(start)
-
-
 def _variable_text(full: str, value: float, variables: dict, origin: str) -> str:
     """``--set`` text of a swept value, checked like a ``--set`` (name, type, range)."""
     comp, _, name = full.partition(".")
@@ -248,27 +239,25 @@ def plan_batch(ssp_path, seeds, out_dir, runner: str = "fmu", sweeps=(), ssv_tab
     if len(set(seeds)) != len(seeds):
         raise InputError(f"--seeds: repeated seeds in {seeds}")
     ssp_path = Path(ssp_path)
-    scenario = ssp_path.stem
     ssv = [Path(f) for f in ssv]
     sets = list(sets)
-    setup = prepare(ssp_path, ssv=ssv, sets=sets, stop_time=stop_time,
-                    output_interval_s=output_interval_s)
-    try:
-        variables = {n: c.variables for n, c in setup.components.items()}
-        bindings = P.from_bindings(setup.structure, variables, str(ssp_path))
-        global_ssv = [a for f in ssv for a in P.from_ssv_file(f, variables)]
-        global_sets = P.from_sets(sets, variables)
-        stop_resolved = setup.stop_time
-    finally:
-        setup.cleanup()
+    with prepare_run(ssp_path, ssv=ssv, sets=sets, stop_time=stop_time,
+                     output_interval_s=output_interval_s) as run:
+        return _plan(run, seeds, out_dir, runner, sweeps, ssv_table, ssv, sets, output_interval_s,
+                     psi_std, tilt_std, keep_files)
+
+
+def _plan(prep, seeds, out_dir, runner, sweeps, ssv_table, ssv, sets, output_interval_s, psi_std,
+          tilt_std, keep_files) -> Plan:
+    """The plan of a prepared run (``plan_batch``); every layer of parameters is the run's own,
+    resolved once against its FMUs (units included), and a sweep point's are resolved the same way."""
+    ssp_path, scenario, variables = prep.setup.ssp_path, prep.name, prep.variables
+    bindings, global_ssv, global_sets = prep.layer("ssp"), prep.layer("ssv"), prep.layer("set")
+    stop_resolved, step_s = prep.setup.stop_time, prep.setup.step
     if not all(n in variables.get(c, {}) for c, _, n in (a.partition(".") for a in ATTITUDE + PER_RUN)):
         raise InputError(f"{ssp_path}: the system has no {', '.join(ATTITUDE + PER_RUN)}")
     if runner == "direct":
-        if scenario not in scenarios.SCENARIOS:
-            raise InputError(f"--runner direct: {ssp_path}: no scenario {scenario!r} in sins_core.scenarios "
-                             f"({', '.join(scenarios.SCENARIOS)}); use --runner fmu")
-        stop_resolved = float(stop_time or scenarios.STOP_TIME_S[scenario])
-        step_s = scenarios.STEP_S
+        prep.direct_values()   # InputError if the direct runner cannot compute this SSP
 
     ssv_rows = read_ssv_table(ssv_table) if ssv_table is not None else None
     points = sweep_points(sweeps, ssv_rows)
@@ -281,7 +270,7 @@ def plan_batch(ssp_path, seeds, out_dir, runner: str = "fmu", sweeps=(), ssv_tab
     plan = Plan(ssp_path, scenario, runner, seeds, Path(out_dir), points, [], files, psi_std, tilt_std,
                 float(output_interval_s), stop_resolved)
     for point in points:
-        point_ssv = P.from_ssv_file(point.ssv, variables) if point.ssv is not None else []
+        point_ssv = prep.resolve_ssv(point.ssv) if point.ssv is not None else []
         point_sets = []
         for full, value in point.values:
             origin = f"--sweep {sweep_texts[full]}"
@@ -290,14 +279,10 @@ def plan_batch(ssp_path, seeds, out_dir, runner: str = "fmu", sweeps=(), ssv_tab
             if full in set_names:
                 raise InputError(f"{origin}: {full} is also given with --set")
             point_sets.append(f"{full}={_variable_text(full, value, variables, origin)}")
-        swept = P.from_sets(point_sets, variables)
-        if runner == "fmu":
-            eff = P.effective(bindings + global_ssv + point_ssv + global_sets + swept)
-            base = {k: float(eff[k].value) if k in eff else _start_value(variables["Ins"][k.split(".")[1]])
-                    for k in ATTITUDE}
-        else:
-            overrides = {k: a.value for k, a in P.effective(global_ssv + point_ssv + global_sets + swept).items()}
-            base = {k: float(overrides.get(k, scenarios.SCENARIOS[scenario][k])) for k in ATTITUDE}
+        swept = prep.resolve_sets(point_sets)
+        layers = bindings + global_ssv + point_ssv + global_sets + swept
+        base = {k: float(prep.parameters(k.split(".")[0], layers)[k.split(".")[1]]) for k in ATTITUDE}
+        values = prep.direct_values(layers) if runner == "direct" else None
         for seed in seeds:
             d = initial_errors(seed, psi_std, tilt_std)
             common = {"runner": runner, "scenario": scenario, "seed": seed, "point": point.name,
@@ -310,16 +295,15 @@ def plan_batch(ssp_path, seeds, out_dir, runner: str = "fmu", sweeps=(), ssv_tab
                 if keep_files:
                     task["keep_files"] = list(keep_files)
             else:
-                over = dict(overrides)
-                over.update({"Imu.seed": seed, **{k: base[k] + d[i] for i, k in enumerate(ATTITUDE)}})
+                over = dict(values, **{"Imu.seed": seed}, **{k: base[k] + d[i] for i, k in enumerate(ATTITUDE)})
                 try:
-                    direct_inputs(scenario, over)
-                except (TypeError, ValueError) as e:
+                    direct_inputs(over)
+                except (KeyError, ValueError) as e:
                     where = f" at sweep point {point.name}" if point.name else ""
                     raise InputError(f"--runner direct{where}: {e}") from None
                 task = dict(common, ssv=[{"name": f.name} for f in ssv] +
                             ([{"name": point.ssv.name}] if point.ssv else []),
-                            overrides=over, stop_time=stop_resolved, step_s=step_s)
+                            values=over, stop_time=stop_resolved, step_s=step_s)
             folder = plan.point_dir(point) / "runs" / f"seed_{seed}"
             run = Run(f"{point.name}/seed_{seed}" if point.name else f"seed_{seed}", task, folder, point, seed)
             _check_existing(run)

@@ -1,6 +1,6 @@
 """Error budget: the final navigation errors of a scenario per sensor-error source.
 
-Starting from a scenario's parameters (``sins_core.scenarios.SCENARIOS[case]``) with every sensor
+Starting from a scenario's parameters (those its SSP gives, prepared once: :mod:`sins_fmu.runs`) with every sensor
 error zero, one error *source* at a time is switched on at its default (the paper's value, the
 ``default`` column of ``sins_core.imu.GYRO_PARAMETERS`` / ``ACCEL_PARAMETERS``) and the scenario is
 run; the final signed errors are tabulated per source, together with the run with all of the
@@ -43,12 +43,12 @@ import time
 from pathlib import Path
 
 from fmu_adapter.units import DISPLAY_UNITS
-from sins_core import imu, ins, scenarios, trajectory
+from sins_core import imu, ins, trajectory
 from sins_core.imu import AXES, ERROR_PARAMETERS, MIS_PAIRS
 
-from ..cosim.setup import step_count
 from ..exceptions import InputError, SimulationError
 from ..locations import default_root
+from ..runs import prepare_run
 from . import executor  # the machinery when a budget runs (the parser imports this module)
 from .direct import direct_inputs
 
@@ -218,22 +218,20 @@ def _ideal_imu(overrides: dict) -> dict:
 # single runs: tasks of the studies' executor (sins_fmu.studies.executor)
 
 
-def direct_overrides(spec: dict) -> dict:
-    """The ``{"Component.param": value}`` overrides of a run specification for the direct run
-    (sins_fmu.studies.direct): the scenario overrides, every Imu value and the seed."""
-    return {**spec["overrides"], **{f"Imu.{k}": v for k, v in spec["imu"].items()}, "Imu.seed": int(spec["seed"])}
+def direct_values(spec: dict) -> dict:
+    """Every parameter of a run specification's direct run (sins_fmu.studies.direct): the
+    prepared run's values, every Imu error value of the specification and the seed."""
+    return {**spec["values"], **{f"Imu.{k}": v for k, v in spec["imu"].items()}, "Imu.seed": int(spec["seed"])}
 
 
 def check_direct(spec: dict) -> None:
     """Raise InputError naming the parameter for an unknown or invalid one of a specification."""
 
     try:
-        inputs = direct_inputs(spec["case"], direct_overrides(spec))
+        inputs = direct_inputs(direct_values(spec))
         trajectory.Track(inputs.trajectory)
         ins.validate(inputs.ins)
-    except TypeError as e:          # unknown field name
-        raise InputError(f"case {spec['case']!r}: {e}") from None
-    except ValueError as e:
+    except (KeyError, ValueError) as e:
         raise InputError(f"case {spec['case']!r}: {e}") from None
 
 
@@ -246,7 +244,7 @@ def run_task(spec: dict, label: str) -> dict:
     common = {"runner": spec["runner"], "scenario": spec["case"], "seed": int(spec["seed"]), "point": label,
               "stop_time": spec["stop_time"], "step_s": spec["step_s"], "output_interval_s": spec["stop_time"]}
     if spec["runner"] == "direct":
-        return dict(common, overrides=direct_overrides(spec))
+        return dict(common, values=direct_values(spec))
     sets = [_fmt_set(k, v) for k, v in spec["overrides"].items() if not k.startswith("Imu.")]
     sets += [_fmt_set(f"Imu.{k}", v) for k, v in spec["imu"].items()]
     sets.append(f"Imu.seed={int(spec['seed'])}")
@@ -277,13 +275,13 @@ def _run_all(specs: list, labels: list, jobs: int) -> list:
 
 
 def error_budget(case, sources=None, stop_time=None, step_s=0.01, runner="direct", overrides=None,
-                 seed=1, representative=True, out_dir=None, jobs=1, ssp=None) -> dict:
+                 seed=1, representative=True, out_dir=None, jobs=1, ssp=None, ssv=()) -> dict:
     """Run the error budget of a scenario and (with ``out_dir``) write budget.csv / budget.md.
 
-    case            scenario name (``sins_core.scenarios.SCENARIOS``) or ``ssp/<case>.ssp``
+    case            scenario name (``ssp/<case>.ssp`` of the kit) or an SSP path
     sources         source names (module docstring; default :func:`all_sources`); ``[]`` runs
                     only the all-sources run, i.e. the ideal-sensor run
-    stop_time       s; default ``sins_core.scenarios.STOP_TIME_S[case]``
+    stop_time       s; default the SSP's DefaultExperiment stopTime
     step_s          communication step, s
     runner          ``"direct"`` (sins_core.simulate.run_direct) or ``"fmu"`` (sins_fmu.navigation)
     overrides       ``{"Component.param": value}`` or ``["C.p=v", ...]`` applied on top of the
@@ -294,7 +292,8 @@ def error_budget(case, sources=None, stop_time=None, step_s=0.01, runner="direct
     out_dir         folder for budget.csv / budget.md (and the FMU runs under runs/); None:
                     nothing written
     jobs            local worker processes (sins_fmu.studies.executor, Dask); 1: in process
-    ssp             SSP path for the fmu runner (default from ``case``)
+    ssp             SSP path (default from ``case``)
+    ssv             ``--ssv`` parameter sets applied after the SSP's bindings (before ``overrides``)
 
     Returns ``{"case", "runner", "stop_time_s", "step_s", "seed", "rows", "totals", "files",
     "wall_s"}``: ``rows`` one dict per source (source, sensor, term, parameters, value, unit,
@@ -308,21 +307,13 @@ def error_budget(case, sources=None, stop_time=None, step_s=0.01, runner="direct
     name, ssp_path = resolve_case(case)
     if ssp is not None:
         ssp_path = Path(ssp)
-    if runner == "direct" and name not in scenarios.SCENARIOS:
-        raise InputError(f"case {name!r}: not a scenario of sins_core.scenarios "
-                         f"({', '.join(scenarios.SCENARIOS)})")
-    if runner == "fmu" and not Path(ssp_path).is_file():
-        raise InputError(f"{ssp_path}: no such SSP archive (run 'sins-fmu build')")
-    if stop_time is None:
-        if name not in getattr(scenarios, "STOP_TIME_S", {}):
-            raise InputError(f"case {name!r}: give the stop time")
-        stop_time = scenarios.STOP_TIME_S[name]
-    stop_time, step_s = float(stop_time), float(step_s)
-    if not (stop_time > 0 and step_s > 0 and math.isfinite(stop_time) and math.isfinite(step_s)):
-        raise InputError(f"stop time {stop_time!r} and step {step_s!r} must be finite and > 0")
-    step_count(0.0, stop_time, step_s)
     overrides = parse_sets(overrides)
     _check_overrides(overrides)
+    texts = [_fmt_set(k, v) for k, v in overrides.items()]
+    with prepare_run(ssp_path, ssv=ssv, sets=texts, stop_time=stop_time, step_s=step_s) as run:
+        stop_time, step_s = run.setup.stop_time, run.setup.step
+        values = run.direct_values() if runner == "direct" else None
+        name = run.name
     if not isinstance(jobs, int) or jobs < 1:
         raise InputError(f"jobs = {jobs!r}: must be an integer >= 1")
     names = all_sources() if sources is None else list(sources)
@@ -331,7 +322,7 @@ def error_budget(case, sources=None, stop_time=None, step_s=0.01, runner="direct
     settings = [source_setting(s, representative) for s in names]
 
     base = {"case": name, "runner": runner, "ssp": str(ssp_path), "stop_time": stop_time, "step_s": step_s,
-            "seed": int(seed), "overrides": overrides}
+            "seed": int(seed), "overrides": overrides, "ssv": [str(f) for f in ssv], "values": values}
     runs_dir = Path(out_dir) / "runs" if (out_dir is not None and runner == "fmu") else None
     ideal = _ideal_imu(overrides)
     specs, labels = [], []

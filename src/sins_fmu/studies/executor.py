@@ -123,13 +123,13 @@ def _run_fmu(task: dict, files: dict | None, scratch: str | None) -> tuple[dict,
 
 
 def _run_direct(task: dict) -> tuple[dict, dict | None, dict]:
-    over = dict(task["overrides"])
+    values = dict(task["values"])
     scenario, stop, step = task["scenario"], float(task["stop_time"]), float(task["step_s"])
     try:
-        run = direct.run_direct(scenario, over, stop, step, task["output_interval_s"])
+        run = direct.run_direct(scenario, values, stop, step, task["output_interval_s"])
     except Exception as e:  # noqa: BLE001 - e.g. InsSingularityError: a failed run, recorded
         return {"scenario": scenario, "status": "failed", "runner": "direct", "stop_time_s": stop,
-                "step_s": step, "message": f"{type(e).__name__}: {e}", "parameters": over}, None, {}
+                "step_s": step, "message": f"{type(e).__name__}: {e}", "parameters": values}, None, {}
     return run.summary, run.history, {}
 
 

@@ -14,7 +14,6 @@ The aggregate -- median and the 5-95 % band of every final error -- goes to
 """
 from __future__ import annotations
 
-from ..exceptions import InputError
 from . import batch
 from .direct import ERROR_KEYS
 from .mcstats import DEFAULT_PSI_STD_RAD, DEFAULT_TILT_STD_RAD, aggregate, initial_errors
@@ -29,11 +28,9 @@ def monte_carlo(ssp_path, seeds, out_dir, stop_time=None, ssv=(), sets=(), jobs:
     """Run every seed; return (and write) the aggregate statistics (``mc_summary.json``).
 
     ``runner="fmu"`` co-simulates the SSP; ``"direct"`` runs the same computation without FMI
-    (sins_fmu.studies.direct, equal to the co-simulation to rounding, tested) about twice as fast;
-    it takes the scenario from the archive's name and ``sets`` as overrides (no ``ssv``).
+    (sins_fmu.studies.direct, equal to the co-simulation to rounding, tested) about twice as fast,
+    on the parameters the SSP, ``ssv`` and ``sets`` give (:mod:`sins_fmu.runs`).
     """
-    if runner == "direct" and ssv:
-        raise InputError("the direct runner takes --set overrides only, not --ssv files")
     jobs = int(jobs)
     s = batch.batch(ssp_path, seeds, out_dir, runner=runner, ssv=ssv, sets=sets, stop_time=stop_time,
                     output_interval_s=output_interval_s, workers=None if jobs <= 1 else jobs,
