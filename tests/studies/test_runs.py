@@ -122,3 +122,12 @@ def test_budget_reads_the_ssp_and_its_ssv(real_ssp, tmp_path):
     b = budget.error_budget(tmp_path / "other.ssp", sources=["accel_bias_x"], stop_time=20.0, step_s=0.1,
                             overrides={**stationary, "Ins.align_end_s": 5.0})
     assert a["rows"][0]["north_m"] == b["rows"][0]["north_m"] != 0.0
+
+
+def test_budget_fmu_runner_takes_the_ssv_too(real_ssp, tmp_path):
+    ssv = ssp.write_ssv(tmp_path / "x.ssv", {"Ins.align_end_s": 5.0})
+    stationary = {"Trajectory.accel_start_s": 1e6, "Trajectory.rock_start_s": 1e6, "Trajectory.loop_start_s": 1e11}
+    kw = dict(sources=["accel_bias_x"], stop_time=20.0, step_s=0.1, overrides=stationary, ssv=[ssv])
+    a = budget.error_budget(real_ssp / "ssp" / "loop.ssp", runner="fmu", **kw)
+    b = budget.error_budget(real_ssp / "ssp" / "loop.ssp", runner="direct", **kw)
+    assert a["rows"][0]["north_m"] == pytest.approx(b["rows"][0]["north_m"], rel=1e-9)

@@ -24,7 +24,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add ``budget`` to an argparse subparsers object."""
     b = subparsers.add_parser("budget", help="error budget: final navigation errors per sensor-error "
                               "source (one at a time), all together and their RSS",
-                              parents=[shared("stop-time", "step", "set", "out", step=0.01)])
+                              parents=[shared("ssv", "set", "stop-time", "step", "out", step=0.01)])
     b.add_argument("case", help="scenario name (pole_crossing, loop) or ssp/<case>.ssp")
     b.add_argument("--sources", default=None, metavar="LIST",
                    help="comma-separated sources (default: all: " + ",".join(all_sources()) + "); "
@@ -54,7 +54,7 @@ def main_budget(args) -> int:
     if args.jobs < 1:
         raise InputError(f"--jobs {args.jobs}: must be >= 1")
     res = error_budget(args.case, sources=sources, stop_time=args.stop_time, step_s=args.step,
-                       runner=args.runner, overrides=args.sets, seed=args.seed,
+                       runner=args.runner, overrides=args.sets, ssv=args.ssv, seed=args.seed,
                        representative=not args.no_representative, out_dir=out, jobs=args.jobs)
     print(f"{res['case']}: error budget ({res['runner']}), {res['stop_time_s']:g} s at {res['step_s']:g} s, "
           f"{len(res['rows'])} sources in {res['wall_s']:.1f} s wall -> {out}")

@@ -248,7 +248,8 @@ def run_task(spec: dict, label: str) -> dict:
     sets = [_fmt_set(k, v) for k, v in spec["overrides"].items() if not k.startswith("Imu.")]
     sets += [_fmt_set(f"Imu.{k}", v) for k, v in spec["imu"].items()]
     sets.append(f"Imu.seed={int(spec['seed'])}")
-    return dict(common, ssp={"name": Path(spec["ssp"]).name, "path": str(spec["ssp"])}, ssv=[], sets=sets,
+    return dict(common, ssp={"name": Path(spec["ssp"]).name, "path": str(spec["ssp"])},
+                ssv=[{"name": Path(f).name, "path": str(f)} for f in spec["ssv"]], sets=sets,
                 keep_files=["result.csv"])
 
 
