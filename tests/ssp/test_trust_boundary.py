@@ -13,9 +13,9 @@ import pytest
 
 from imu_fmu import playback_default
 from sins_fmu import ssp
-from sins_fmu.ssp import parameters as params_mod
 from sins_fmu.cosim.setup import prepare
 from sins_fmu.exceptions import InputError, SspError
+from sins_fmu.ssp import parameters as params_mod
 from sins_fmu.ssp.ssd import check_identifier
 
 SECRET = "root:$6$SECRET-HASH-THAT-MUST-NOT-LEAK:19000:0:99999:7:::"
