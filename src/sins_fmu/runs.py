@@ -6,9 +6,9 @@ A Run holds the checked :class:`~sins_fmu.cosim.setup.Setup` (the extracted comp
 model descriptions, the connections, the typed parameter assignments in application order with
 their origins, the time grid, the recorded variables) and says what kind of system it is:
 
-``free``      Trajectory -> Imu -> Ins, the paper's free inertial navigator
-``playback``  ImuPlayback -> Ins, a recorded IMU
-``other``     anything else the master can step (no direct runner, no navigation errors)
+- ``free``: Trajectory -> Imu -> Ins, the paper's free inertial navigator;
+- ``playback``: ImuPlayback -> Ins, a recorded IMU;
+- ``other``: anything else the master can step (no direct runner, no navigation errors).
 
 Components are recognised by their FMU's model identifier, not by their names, so an edited copy
 of ``loop.ssp`` under another name is the same kind of run with its own parameters.
