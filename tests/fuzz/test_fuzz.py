@@ -10,8 +10,11 @@ no other exception, no NaN. ``make test`` runs a small budget (``SINS_FUZZ_EXAMP
 from __future__ import annotations
 
 import ast
+import dataclasses
 import math
 import os
+import re
+import time
 from pathlib import Path
 
 import numpy as np
@@ -33,9 +36,11 @@ from fuzz_inputs import (
     valid_ssp_bytes,
     valid_ssv,
 )
-from hypothesis import given
+from hypothesis import event, given
 from hypothesis import strategies as st
 
+from sins_fmu.exceptions import InputError
+from sins_fmu.noise.imu_spec import from_kalibr, to_parameters
 from sins_fmu.ssp import Parameter, SspError, extract_ssp, read_ssv, read_system_structure
 from sins_fmu.ssp.ssm import map_names, parse_mapping, transform
 from sins_fmu.ssp.sspxml import parse_xml
@@ -264,6 +269,81 @@ def test_fuzz_units(unit, target, value):
         assert unit in str(e)
         return
     assert math.isfinite(x)
+
+
+# --------------------------------------------------------------------------------------------
+# Kalibr imu.yaml (sins-fmu imu-spec make --kalibr)
+
+_KALIBR_KEYS = ("accelerometer_noise_density", "accelerometer_random_walk", "gyroscope_noise_density",
+                "gyroscope_random_walk", "update_rate", "rostopic")
+_YAML_WORDS = st.sampled_from(["yes", "no", "true", "False", "on", "off", "~", "null", "", ".inf", "-.inf", ".nan",
+                               "0x1F", "0o17", "1_000", "190:20:30", "2001-12-14", "'1e-3'", '"2e-3"', "1e-3",
+                               "1.86e-03", "2.66e-05", "200.0", "-1e-4", "1e308", "4.9e-324", "/imu0", "&a 1.0",
+                               "*a", "!!float 1", "!!python/object:os.system", "{a: 1}", "[1, 2]", "? x"])
+_YAML_SCALAR = st.one_of(
+    _YAML_WORDS,
+    st.floats().map(repr),
+    st.integers(-(10 ** 600), 10 ** 600).map(str),                               # big integers
+    st.tuples(st.sampled_from("9a-. [{&*"), st.integers(1, 70_000)).map(lambda c: c[0] * c[1]),  # long scalars
+)
+
+
+@st.composite
+def _yaml_value(draw):
+    v = draw(_YAML_SCALAR)
+    depth = draw(st.integers(0, 3) | st.integers(0, 40_000))                    # random nesting depth
+    style = draw(st.sampled_from(["flow", "map", "block"]))
+    if depth and style == "flow":
+        return "[" * depth + v + "]" * depth
+    if depth and style == "map":
+        return "{a: " * depth + v + "}" * depth
+    if depth:
+        return "".join(f"\n{'  ' * (k + 1)}- " for k in range(min(depth, 300))) + v
+    return v
+
+
+@st.composite
+def _kalibr_text(draw):
+    lines = []
+    if draw(st.integers(0, 5)) == 0:                      # an alias bomb of some levels, used as a value below
+        levels = draw(st.integers(1, 9))
+        names = [f"l{k}" for k in range(levels + 1)]
+        lines.append(f"{names[0]}: &{names[0]} [lol, lol, lol, lol, lol, lol, lol, lol, lol]")
+        lines += [f"{b}: &{b} [{', '.join([f'*{a}'] * 9)}]" for a, b in zip(names, names[1:])]
+    doc = dict(zip(_KALIBR_KEYS, ("1.86e-03", "4.33e-04", "1.87e-04", "2.66e-05", "200.0", "/imu0")))
+    for _ in range(max(0, draw(st.integers(0, 8)) - 4)):   # hostile values, none in half the documents
+        k = draw(st.sampled_from(_KALIBR_KEYS + ("other", "other2")))
+        doc[k] = draw(st.integers(0, 9).flatmap(lambda i: st.sampled_from(["*l0", "*l9"]) if i == 0 else _yaml_value()))
+    if draw(st.integers(0, 9)) == 0:                      # a key missing
+        doc.pop(draw(st.sampled_from(_KALIBR_KEYS)))
+    lines += [f"{k}: {v}" for k, v in doc.items()]
+    if draw(st.integers(0, 9)) == 0:                      # a key twice
+        lines.insert(draw(st.integers(0, len(lines))), draw(st.sampled_from(_KALIBR_KEYS)) + ": 1.0e-3")
+    return "\n".join(lines) + "\n"
+
+
+@FUZZ
+@given(text=_kalibr_text(), ops=st.integers(0, 3).flatmap(lambda i: mutations if i == 0 else st.none()))
+def test_fuzz_kalibr_yaml(tmp_path_factory, text, ops):
+    """A Kalibr imu.yaml of random nesting depth, aliases (bombs), long scalars, big integers and
+    booleans where numbers are meant: a Datasheet of finite figures whose parameters are finite,
+    or InputError with a one-line message; fast either way."""
+    path = tmp_path_factory.mktemp("kalibr") / "imu.yaml"
+    data = text.encode("utf-8")
+    path.write_bytes(mutate(data, ops) if ops else data)
+    t0 = time.perf_counter()
+    try:
+        ds = from_kalibr(path)
+    except InputError as e:
+        event("refused: " + re.sub(r"\S*imu.yaml: (line \d+: )?", "", str(e))[:50])
+        assert str(e).strip() and "\n" not in str(e)
+        assert time.perf_counter() - t0 < 2.0
+        return
+    event("read")
+    assert time.perf_counter() - t0 < 2.0
+    figures = dataclasses.asdict(ds)
+    assert all(math.isfinite(v) and v >= 0 for k, v in figures.items() if k != "bi_convention")
+    assert all(math.isfinite(v) for v in to_parameters(ds).values())
 
 
 def test_no_fuzz_module_imports_a_test_module():
