@@ -208,3 +208,13 @@ def test_a_refused_make_leaves_the_existing_file(tmp_path, capsys, args, words):
     _one_error(capsys, words)
     assert out.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.ssv"]   # no temporary file left
+
+
+def test_the_default_source_of_a_kalibr_file_with_an_odd_name(tmp_path, capsys):
+    """The source written for ``--kalibr`` is its file name: a line break in it becomes '?', its
+    '--' is kept (escaped in the comment), and the SSV is valid XML."""
+    path = _kalibr(tmp_path / "we\nird--.yaml")
+    assert _make(tmp_path, "--kalibr", str(path)) == 0
+    etree.fromstring((tmp_path / "out.ssv").read_bytes())
+    assert preset_source(tmp_path / "out.ssv") == f"Kalibr {tmp_path}/we?ird--.yaml"
+    capsys.readouterr()

@@ -70,7 +70,8 @@ def _make(args) -> int:
     writable_file("--out", args.out)
     if args.kalibr is not None:
         ds = from_kalibr(args.kalibr)
-        source = args.source or f"Kalibr {args.kalibr}"
+        # a file name may hold what an XML comment cannot (a line break): such characters as '?'
+        source = args.source or "Kalibr " + "".join(c if c.isprintable() else "?" for c in str(args.kalibr))
     else:
         names = {"tc": "t_c", "accel_tc": "accel_t_c", "rate": "rate_hz"}
         kw = {}
