@@ -18,6 +18,7 @@ from sins_fmu.noise.adev import allan_deviation
 from sins_fmu.noise.imu_spec import Datasheet
 from sins_fmu.noise.imu_ssv import COEF_RANGES, write_imu_ssv
 from sins_fmu.noise.records import read_record
+from sins_fmu.ssp import write_ssv
 
 DEG = math.pi / 180.0
 
@@ -71,6 +72,11 @@ def test_an_ssv_out_of_range_is_refused_naming_it(tmp_path, capsys):
     assert main(["allan", "synth", "--ssv", str(ssv), "--duration", "10", "--rate", "100", "--out",
                  str(tmp_path / "s.csv")]) == 2
     _one_error(capsys, f"{ssv}: gyro_z t_c = 10000000000.0 is out of range: from 1e-06 to 1e+09 s")
+    ssv = write_ssv(tmp_path / "b.ssv", {"Imu.gyro_arw_x_radpsqrts": True})   # a Boolean is not N = 1
+    assert main(["allan", "synth", "--ssv", str(ssv), "--duration", "10", "--rate", "100", "--out",
+                 str(tmp_path / "s.csv")]) == 2
+    _one_error(capsys, f"{ssv}: gyro_arw_x_radpsqrts = True is not a number")
+    assert not (tmp_path / "s.csv").exists()
 
 
 def test_the_ends_of_the_ranges_write_records_the_readers_take(tmp_path, capsys):

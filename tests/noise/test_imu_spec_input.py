@@ -158,6 +158,8 @@ def test_the_ends_of_the_ranges_give_finite_parameters(tmp_path, capsys):
     ("Imu.accel_rrw_z_mps2psqrts", 1e300, "accel_rrw_z_mps2psqrts = 1e+300 is out of range: 0 or from 1e-15 to 100"),
     ("Imu.gyro_arw_x_radpsqrts", -1e-5, "gyro_arw_x_radpsqrts = -1e-05 is out of range"),
     ("Imu.gyro_bi_x_radps", 1e-320, "gyro_bi_x_radps = 1e-320 is out of range"),
+    ("Imu.gyro_arw_x_radpsqrts", True, "Imu.gyro_arw_x_radpsqrts = True is not a number"),
+    ("Imu.accel_sf_y", "large", "Imu.accel_sf_y = 'large' is not a number"),
 ])
 def test_show_refuses_parameters_out_of_range(tmp_path, capsys, name, value, words):
     ssv = write_ssv(tmp_path / "s.ssv", {"Imu.gyro_arw_x_radpsqrts": 1e-5, "Imu.gyro_bi_x_radps": 1e-6,

@@ -47,6 +47,7 @@ from pathlib import Path
 import yaml
 
 from sins_core.imu import AXES, MIS_PAIRS
+from sins_core.imu import DEFAULTS as IMU_PARAMETERS
 from sins_core.noise import FLICKER_FLOOR, AllanCoefficients
 
 from ..exceptions import InputError
@@ -222,6 +223,10 @@ def from_parameters(values: dict, bi_convention: str = "adev-min") -> Datasheet:
     """The datasheet figures of Imu parameters (names bare or ``Imu.``-prefixed; the largest
     magnitude over the axes; absent parameters: 0, t_c 300 s).  The bias instability is the
     model's floor (module docstring), in ``bi_convention``."""
+    for k, x in values.items():  # a Boolean or String where the Imu has a Real: refused, not skipped
+        if (k.split(".", 1)[1] if "." in k else k) in IMU_PARAMETERS and (
+                isinstance(x, bool) or not isinstance(x, (int, float))):
+            raise InputError(f"{k} = {x!r} is not a number")
     v = {k.split(".", 1)[1] if "." in k else k: float(x) for k, x in values.items()
          if isinstance(x, (int, float)) and not isinstance(x, bool)}
     for ch in CHANNELS:  # the noise parameters within their stated ranges (imu_ssv.COEF_RANGES)

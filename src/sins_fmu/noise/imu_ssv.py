@@ -135,6 +135,8 @@ def read_imu_ssv(path) -> dict[str, AllanCoefficients]:
         for k in PARAMS:
             pname = parameter_name(ch, k)[0]
             if pname in values:
+                if isinstance(values[pname], bool) or not isinstance(values[pname], (int, float)):
+                    raise InputError(f"{path}: {pname} = {values[pname]!r} is not a number")
                 kw[k] = values[pname]
         if kw:
             try:
