@@ -7,13 +7,8 @@ PYTHONHOME/PYTHONPATH (host/README.md). tests/hosts/test_strict_hosts.py has the
 
 * its final outputs equal our fmpy master's bit for bit (same Gauss-Seidel order and time grid),
   with one value per FMI call and with ``--batch`` (all connections of a pair in one call);
-* 50 consecutive runs of all three FMUs exit 0 with nothing on stderr about the heap;
-* 100 instantiate/run/free/unload cycles in one process: no crash, and no memory growth over the
-  last 50 cycles: the low RSS of cycles 91-100 exceeds that of cycles 41-50 by < 512 kB (measured
-  64-100 kB, i.e. < 2 kB per cycle, allocator warm-up that levels off; host/README.md). The
-  minimum of ten cycles is compared because single RSS samples swing by +-1 MB (pymalloc arenas,
-  glibc heap). Before the fixes in fmu_adapter.base (pythonfmu 0.7.0 leaked a re-executed copy of
-  each slave class per fmi2Instantiate, instances waited for the cyclic GC) it was 2.0-4.9 MB.
+The soak tests (consecutive clean runs, 100 instantiate/free cycles without memory growth) run
+once, with all four FMUs in the strict host under ``env -i`` (tests/hosts/test_strict_hosts.py).
 
 Skipped only when there is no C compiler.
 """
@@ -96,24 +91,3 @@ def test_c_host_equals_our_master(built, ssp_dir, real_ssp, tmp_path, transfer):
             compared += 1
     assert compared >= 40  # Trajectory and Ins outputs
     assert values["Ins.mode"] == 1 and np.isfinite(values["Ins.psi_rad"])
-
-
-def test_fifty_consecutive_clean_runs(built, ssp_dir):
-    failures = []
-    for k in range(50):
-        r = run_host(built, ssp_dir, "--stop", "0.02", "--quiet")
-        if r.returncode != 0 or "corrupted" in r.stderr or "double free" in r.stderr:
-            failures.append((k, r.returncode, r.stderr[-500:]))
-    print(f"C host: {50 - len(failures)} of 50 runs clean")
-    assert not failures, failures[:3]
-
-
-def test_hundred_instantiate_free_cycles(built, ssp_dir):
-    r = run_host(built, ssp_dir, "--stop", "0.03", "--quiet", "--cycles", "100", timeout=300)
-    assert r.returncode == 0, r.stderr[-3000:]
-    rss = [int(line.split()[3]) for line in r.stdout.splitlines() if line.startswith("cycle ")]
-    assert len(rss) == 100
-    growth = min(rss[90:100]) - min(rss[40:50])
-    print(f"C host 100 cycles: RSS {rss[0]} kB after cycle 1, {rss[49]} kB after 50, "
-          f"{rss[99]} kB after 100; low of cycles 91-100 vs 41-50: {growth:+d} kB")
-    assert growth < 512, rss  # was 2.0-4.9 MB before the fixes
