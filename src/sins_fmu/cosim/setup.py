@@ -159,6 +159,23 @@ def _archive_files(ssp_path: Path, workdir: Path, assignments: list) -> list:
     return out
 
 
+def _not_an_archive(path: Path) -> None:
+    """InputError saying what ``path`` is where an SSP archive (a zip) was expected: an SSV or SSD
+    (XML) given in its place gets the option it belongs to."""
+    with open(path, "rb") as f:
+        head = f.read(4096)
+    if head.startswith(b"PK"):
+        return
+    text = head.lstrip(b"\xef\xbb\xbf \t\r\n")
+    if b"ParameterSet" in text and text.startswith(b"<"):
+        raise InputError(f"{path}: an SSV parameter set, not an SSP archive: give an SSP (e.g. "
+                         f"ssp/loop.ssp) and this file with --ssv {path}")
+    if b"SystemStructureDescription" in text and text.startswith(b"<"):
+        raise InputError(f"{path}: an SSD (the XML of an SSP), not an SSP archive: give the .ssp "
+                         "that holds it (sins-fmu build writes ssp/*.ssp)")
+    raise InputError(f"{path}: not an SSP archive (an SSP is a zip file holding SystemStructure.ssd)")
+
+
 def prepare(ssp_path, ssv: Iterable = (), sets: Iterable[str] = (), stop_time=None,
             step_s=None, output_interval_s=1.0, record: Iterable[str] | None = None,
             require_stop: bool = True, record_components: Sequence[str] = ()) -> Setup:
@@ -172,6 +189,7 @@ def prepare(ssp_path, ssv: Iterable = (), sets: Iterable[str] = (), stop_time=No
     ssp_path = Path(ssp_path)
     if not ssp_path.is_file():
         raise InputError(f"{ssp_path}: no such SSP file")
+    _not_an_archive(ssp_path)
     workdir = extract_ssp(ssp_path)
     try:
         structure = read_system_structure(workdir / SSD_FILE)

@@ -11,6 +11,7 @@ problem raises ``InputError`` naming the file or option, the parameter and the v
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass, replace
 from typing import Iterable, Mapping
@@ -49,16 +50,26 @@ def is_path_parameter(name: str, type_: str) -> bool:
     return type_ == "String" and (name == "file" or name.endswith("_file"))
 
 
+def did_you_mean(name: str, known) -> str:
+    """``"; did you mean 'x'?"`` for the closest of ``known`` to a misspelt ``name``, else ``""``."""
+    close = difflib.get_close_matches(name, list(known), n=2, cutoff=0.7)
+    if not close:
+        lower = {k.lower(): k for k in known}
+        close = [lower[name.lower()]] if name.lower() in lower else []
+    return f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+
+
 def _lookup(component: str, name: str, variables: Mapping[str, Mapping], origin: str,
             shown: str, value):
     if component not in variables:
         known = ", ".join(variables)
-        raise InputError(f"{origin}: unknown component {component!r} in {shown} = {value!r} "
-                         f"(components: {known})")
+        raise InputError(f"{origin}: unknown component {component!r} in {shown} = {value!r}"
+                         f"{did_you_mean(component, variables)} (components: {known})")
     var = variables[component].get(name)
     if var is None:
+        settable = [n for n, v in variables[component].items() if v.causality in SETTABLE_CAUSALITIES]
         raise InputError(f"{origin}: component {component} has no parameter {name!r} "
-                         f"(in {shown} = {value!r})")
+                         f"(in {shown} = {value!r}){did_you_mean(name, settable)}")
     if var.causality not in SETTABLE_CAUSALITIES:
         raise InputError(f"{origin}: {component}.{name} is an {var.causality} variable, "
                          f"not a parameter; it cannot be set (value {value!r})")
@@ -124,8 +135,12 @@ def resolve_typed(component: str, name: str, param: Parameter,
     shown = f"{component}.{name}"
     var = _lookup(component, name, variables, origin, shown, param.value)
     type_ = variable_type(var)
+    whole_real = (param.type == "Real" and type_ in ("Integer", "Enumeration")
+                  and math.isfinite(float(param.value)) and float(param.value).is_integer())
     ok = param.type == type_ or (param.type == "Integer" and type_ == "Real") or (
-        param.type == "Integer" and type_ == "Enumeration")
+        param.type == "Integer" and type_ == "Enumeration") or whole_real
+    if whole_real:  # 3.0 for an Integer (a Python float written by write_ssv): the integer 3
+        param = Parameter(param.name, type_, int(float(param.value)), None)
     if not ok:
         raise InputError(f"{origin}: {shown} is {type_} but the parameter set gives "
                          f"{param.type} {param.value!r}")

@@ -49,8 +49,8 @@ def ssv_type_of(value) -> str:
 def coerce_value(value, type_: str):
     """Convert a Python value to the Python value of SSV/FMI type ``type_`` or raise ValueError.
 
-    Integers are accepted for Reals; Reals with an integral value are *not* silently accepted
-    for Integers; Real values must be finite.
+    Integers are accepted for Reals, and Reals with an integral value (``3.0``) for Integers;
+    Real values must be finite.
     """
     have = ssv_type_of(value)
     if type_ == "Real":
@@ -61,7 +61,9 @@ def coerce_value(value, type_: str):
             raise ValueError(f"Real value {value!r} is not finite")
         return x
     if type_ in ("Integer", "Enumeration"):
-        if have != "Integer":
+        if have == "Real" and math.isfinite(value) and float(value).is_integer():
+            value = int(value)
+        elif have != "Integer":
             raise ValueError(f"{value!r} is not an Integer")
         x = int(value)
         if not -(2**31) <= x < 2**31:
