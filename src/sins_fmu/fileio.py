@@ -1,6 +1,11 @@
 """Atomic file writing: write to a temporary file in the target directory, then rename.
 
 A reader never sees a half-written file: either the old file (or none) or the complete new one.
+:func:`staging_dir` is the same for outputs made of several files or written by a library that
+makes its own temporaries (a record and its parameter set): a folder beside the target, its
+contents renamed into place when complete, the folder removed whatever happens. Temporary files
+and folders carry the writer's pid and start time; the next write of the same target removes
+those of writers that have ended (a SIGKILL leaves them).
 """
 
 from __future__ import annotations
@@ -8,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import glob
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -35,9 +41,9 @@ def _owner_tag() -> str:
 
 
 def sweep_stale_parts(path, suffix: str = ".part") -> list:
-    """Remove the temporary files of ``path`` (``.<name>.<pid>-<start>.*<suffix>``) whose writer
-    has ended: a SIGKILL leaves its half-written file, the next write of the same file removes it.
-    Files of live writers are kept."""
+    """Remove the temporary files and staging folders of ``path``
+    (``.<name>.<pid>-<start>.*<suffix>``) whose writer has ended: a SIGKILL leaves its half-written
+    file, the next write of the same file removes it. Those of live writers are kept."""
     path = Path(path)
     removed = []
     for part in path.parent.glob(f".{glob.escape(path.name)}.*-*.*{suffix}"):
@@ -47,7 +53,10 @@ def sweep_stale_parts(path, suffix: str = ".part") -> list:
             continue
         if not tempdirs.process_alive(int(pid), "" if start == "0" else start):
             with contextlib.suppress(OSError):
-                part.unlink()
+                if part.is_dir() and not part.is_symlink():
+                    shutil.rmtree(part)
+                else:
+                    part.unlink()
                 removed.append(part)
     return removed
 
@@ -80,6 +89,22 @@ def atomic_path(path, suffix: str = ".part"):
         with contextlib.suppress(OSError):
             tmp.unlink()
         raise
+
+
+@contextlib.contextmanager
+def staging_dir(path, suffix: str = ".part"):
+    """Yield a new folder beside ``path`` named for this writer (``.<name>.<pid>-<start>.<random>
+    <suffix>``, after removing what killed writers left); the caller writes the output into it and
+    renames it into place (same file system: atomic). The folder and whatever is still in it are
+    removed at the end of the block, also on an exception or an interrupt."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    sweep_stale_parts(path, suffix)
+    folder = Path(tempfile.mkdtemp(prefix=f".{path.name}.{_owner_tag()}.", suffix=suffix, dir=path.parent))
+    try:
+        yield folder
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def atomic_write_bytes(path, data: bytes) -> Path:

@@ -8,7 +8,7 @@ import sys
 
 from repo_paths import SRC
 from sins_fmu.cosim.results import CsvRecorder
-from sins_fmu.fileio import atomic_write_text
+from sins_fmu.fileio import atomic_write_text, staging_dir
 
 WRITER = """
 import os, signal, sys, time
@@ -55,3 +55,48 @@ def test_a_killed_writers_part_file_goes_with_the_next_write_a_live_ones_stays(t
     assert csv.read_text() == "time,x\n0.0,1.0\n"
     atomic_write_text(target, "{}\n")                # the other writer has been killed too
     assert sorted(p.name for p in tmp_path.iterdir()) == ["result.csv", "summary.json"]
+
+
+STAGER = """
+import os, signal, sys, time
+sys.path.insert(0, {src!r})
+from sins_fmu.fileio import staging_dir
+with staging_dir({target!r}) as d:
+    (d / "rec.npz").write_bytes(b"half of a record")
+    print(d, flush=True)
+    if {die}:
+        os.kill(os.getpid(), signal.SIGKILL)
+    time.sleep(60)
+"""
+
+
+def _stager(target, die: bool):
+    p = subprocess.Popen([sys.executable, "-c", STAGER.format(src=str(SRC), target=str(target), die=die)],
+                         stdout=subprocess.PIPE, text=True)
+    return p, p.stdout.readline().strip()
+
+
+def test_a_killed_writers_staging_folder_goes_with_the_next_one_a_live_ones_stays(tmp_path):
+    """Staging folders (a record and its .ins.ssv are built in one) sweep like part files: the
+    next staging folder of the same target removes a killed writer's, keeps a live writer's, and
+    is itself removed when its block ends, also by an exception."""
+    target = tmp_path / "rec.npz"
+    live, live_dir = _stager(target, die=False)
+    killed, dead_dir = _stager(target, die=True)
+    assert killed.wait(timeout=60) == -signal.SIGKILL
+    try:
+        assert os.path.isdir(dead_dir) and os.path.isdir(live_dir)
+        try:
+            with staging_dir(target) as mine:
+                assert not os.path.exists(dead_dir) and os.path.isdir(live_dir)
+                (mine / "x").write_text("partial")
+                raise OSError("the writer failed")
+        except OSError:
+            pass
+        assert not mine.exists()
+    finally:
+        live.send_signal(signal.SIGKILL)
+        live.wait(timeout=60)
+    with staging_dir(target) as mine:           # the live writer has been killed too
+        pass
+    assert list(tmp_path.iterdir()) == []
