@@ -49,6 +49,8 @@ def add_parsers(sub) -> None:
     rc.add_argument("--format", choices=record.RECORD_FORMATS, default="auto",
                     help="record format (default from F's suffix; rosbag2-mcap / rosbag2-sqlite3: a "
                     "rosbag2 directory F)")
+    rc.add_argument("--force", action="store_true",
+                    help="replace an existing F stem + .ins.ssv that holds other parameters")
     rc.set_defaults(func=_record)
 
     m = sub.add_parser("montecarlo", help="Monte Carlo over IMU seeds and initial alignment errors",
@@ -112,7 +114,7 @@ def _run(args) -> int:
 def _record(args) -> int:
     writable_file("--out", args.out)
     s = record.record(args.ssp, args.out, ssv=args.ssv, sets=args.sets, stop_time=args.stop_time,
-                      step_s=args.step, progress=not args.no_progress, fmt=args.format)
+                      step_s=args.step, progress=not args.no_progress, fmt=args.format, force=args.force)
     print(f"{s['scenario']}: {s['rows']} rows of {s['step_s']} s to {s['stop_time_s']} s -> "
           f"{s['record']} (Ins parameters: {s['ins_ssv']})")
     return EXIT_OK

@@ -23,11 +23,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import dataclasses
 import math
+import os
 import shutil
-import tempfile
+import signal
 from pathlib import Path
 from typing import Iterable
 
@@ -44,11 +46,11 @@ from ..cosim.fmi import FmuCallFailed, fmu_error_message
 from ..cosim.results import load_result, write_json
 from ..cosim.setup import prepare
 from ..exceptions import InputError, SimulationError
-from ..fileio import atomic_path, atomic_write_text
+from ..fileio import atomic_path, atomic_write_text, staging_dir
 from ..plots import pyplot
 from ..ssp import parameters as params_mod
 from ..ssp import write_ssv
-from ..tempdirs import owned_tempdir
+from ..tempdirs import owned_tempdir, remove_tempdir
 from . import initial
 
 PLAYBACK = "ImuPlayback"
@@ -86,12 +88,58 @@ def record_format(out, fmt: str = "auto") -> str:
     return got
 
 
+class RecordInterrupted(KeyboardInterrupt):
+    """``record`` stopped by SIGINT/SIGTERM (``signum``); the message says what was written."""
+
+    def __init__(self, signum: int, message: str):
+        super().__init__(message)
+        self.signum = signum
+
+
+def side_ssv(out) -> Path:
+    """``<out stem>.ins.ssv``: where ``record`` writes the Ins parameters beside the record."""
+    return Path(out).with_suffix(".ins.ssv")
+
+
+def _check_side(out: Path, side: Path, new: Path, force: bool) -> None:
+    """Refuse to replace an existing ``side`` whose bytes differ from ``new``'s without ``force``."""
+    if side.is_dir():
+        raise InputError(f"--out {out}: {side} (the Ins parameters beside the record) is a folder")
+    if force or not side.exists():
+        return
+    with contextlib.suppress(OSError):
+        if side.read_bytes() == new.read_bytes():
+            return     # the same parameters: nothing is lost
+    raise InputError(f"--out {out}: {side} exists and holds other parameters than this record's "
+                     f"Ins parameters; give --force to replace it")
+
+
+def _stopped(stop, when: str) -> None:
+    """Raise RecordInterrupted if a signal has set ``stop`` (``when``: where, for the message)."""
+    if stop.signum is not None:
+        raise RecordInterrupted(stop.signum, f"interrupted by {signal.Signals(stop.signum).name} {when}")
+
+
 def record(ssp_path, out, ssv: Iterable = (), sets: Iterable[str] = (), stop_time=None,
-           step_s=None, progress: bool = False, fmt: str = "auto") -> dict:
-    """Record a scenario's IMU outputs and truth (module docstring); returns a small summary."""
+           step_s=None, progress: bool = False, fmt: str = "auto", force: bool = False,
+           stop: master.StopFlag | None = None) -> dict:
+    """Record a scenario's IMU outputs and truth (module docstring); returns a small summary.
+
+    The record and ``<out stem>.ins.ssv`` are written into a staging folder beside ``out``
+    (``fileio.staging_dir``) and renamed into place when both are complete: ``out`` is never a
+    partial record. An existing ``.ins.ssv`` with other contents is replaced only with ``force``
+    (else InputError before the run). SIGINT/SIGTERM (``master.interruptible``; ``stop``: the flag
+    of an enclosing one) stop the run at the next step and raise RecordInterrupted; nothing is
+    written unless the signal came after the record was in place (the message says which)."""
+    if stop is None:
+        with master.interruptible() as own:
+            return record(ssp_path, out, ssv, sets, stop_time, step_s, progress, fmt, force, own)
 
     out = Path(out)
     fmt = record_format(out, fmt)
+    side = side_ssv(out)
+    if out.is_dir() and not (fmt.startswith("rosbag2") and (out / "metadata.yaml").is_file()):
+        raise InputError(f"--out {out}: is a folder, expected a file (or a rosbag2 folder to replace)")
     navigation.import_errors_module()
     setup = prepare(ssp_path, ssv=ssv, sets=sets, stop_time=stop_time, step_s=step_s,
                     output_interval_s=step_s if step_s else 1.0)
@@ -115,6 +163,10 @@ def record(ssp_path, out, ssv: Iterable = (), sets: Iterable[str] = (), stop_tim
             for v in comps[INS].md.modelVariables:
                 if v.name in initial.START_KEYS and v.type == "Real" and v.start is not None:
                     ins_params.setdefault(f"{INS}.{v.name}", float(v.start))
+        ssv_name = f"{setup.scenario}_ins"
+        # the side file's bytes before the run (in the extraction folder): refused now, not after it
+        _check_side(out, side, write_ssv(setup.workdir / f"record-{side.name}", ins_params, name=ssv_name), force)
+        _stopped(stop, "before the FMUs were loaded: nothing written")
         h, t0, n = setup.step, setup.t0, setup.n_steps
         truth_names = [v.name for v in comps[TRUTH].md.modelVariables
                        if v.causality == "output" and v.type == "Real"]
@@ -122,6 +174,7 @@ def record(ssp_path, out, ssv: Iterable = (), sets: Iterable[str] = (), stop_tim
         with fmulog.collecting() as log:
             try:
                 plan = master.initialize(sub, instances)
+                _stopped(stop, "while the FMUs were loaded: nothing written")
                 get_imu = _getter(instances[IMU], comps[IMU].variables, IMU_OUTPUTS)
                 get_truth = _getter(instances[TRUTH], comps[TRUTH].variables, truth_names)
                 alt_i = None
@@ -136,6 +189,9 @@ def record(ssp_path, out, ssv: Iterable = (), sets: Iterable[str] = (), stop_tim
                 bar = master.progress_bar(n, progress, f"record {setup.scenario}")
                 try:
                     for k in range(n):
+                        if stop.signum is not None:
+                            _stopped(stop, f"at t = {t0 + k * h!r} s: nothing written (a record is "
+                                     "written only when complete)")
                         master.advance(plan, t0, h, k, k + 1)
                         imu[k + 1], truth[k + 1] = get_imu(), get_truth()
                         if k % 1000 == 999:
@@ -145,11 +201,14 @@ def record(ssp_path, out, ssv: Iterable = (), sets: Iterable[str] = (), stop_tim
             except FmuCallFailed as f:
                 if f.component in instances:
                     instances[f.component].mark_failed(getattr(f.exc, "status", None))
+                # a KeyboardInterrupt inside a PythonFMU's call comes back as a failed call
+                _stopped(stop, f"at t = {f.t!r} s: nothing written")
                 raise SimulationError(fmu_error_message(f.exc, f.component, log), f.t,
                                       list(log)) from None
             finally:
                 for inst in instances.values():
                     inst.free()
+        _stopped(stop, f"at t = {setup.stop_time!r} s: nothing written")
         t = np.array([t0 + k * h for k in range(n + 1)])
         cols = {f"truth_{nm}": truth[:, i] for i, nm in enumerate(truth_names)}
         if alt_i is not None:
@@ -160,14 +219,22 @@ def record(ssp_path, out, ssv: Iterable = (), sets: Iterable[str] = (), stop_tim
                 initial.META_KEY: initial.ins_parameters_meta(ins_params)}
         if truth_model != 0:   # only then: a sphere record stays as it was
             meta["truth_earth_model"] = "wgs84"
-        out.parent.mkdir(parents=True, exist_ok=True)
-        if fmt in ("csv", "npz"):
-            write = records.write_npz if fmt == "npz" else records.write_csv
-            write(out, t, rate=imu[:, :6], incr=imu[:, 6:], columns=cols, meta=meta)
-        else:  # rates only: sensor_msgs/Imu has no increments, no truth
-            records.write_bag(out, t, imu[:, :6], storage=fmt)
-        side = out.with_suffix(".ins.ssv")
-        write_ssv(side, {k: v for k, v in ins_params.items()}, name=f"{setup.scenario}_ins")
+        with staging_dir(out) as stage:
+            staged = stage / out.name
+            if fmt in ("csv", "npz"):
+                write = records.write_npz if fmt == "npz" else records.write_csv
+                write(staged, t, rate=imu[:, :6], incr=imu[:, 6:], columns=cols, meta=meta)
+            else:  # rates only: sensor_msgs/Imu has no increments, no truth
+                records.write_bag(staged, t, imu[:, :6], storage=fmt)
+            staged_side = write_ssv(stage / side.name, ins_params, name=ssv_name)
+            _stopped(stop, f"while {out} was written: nothing written")
+            _check_side(out, side, staged_side, force)   # the file may have appeared meanwhile
+            # into place: the parameters first, so that a record at --out always has them beside it
+            os.replace(staged_side, side)
+            if out.is_dir():   # an earlier rosbag2 record (checked above): goes with the staging folder
+                os.replace(out, stage / "replaced")
+            os.replace(staged, out)
+        _stopped(stop, f"after the record was complete: {out} and {side} are written")
         return {"scenario": setup.scenario, "rows": n + 1, "step_s": h, "stop_time_s": setup.stop_time,
                 "record": str(out), "ins_ssv": str(side), "format": fmt}
     finally:
@@ -407,7 +474,10 @@ def _playback_run(ssp_path, vals, ssv, sets, stop_time, out_dir, output_interval
         return _playback_navigation(ssp_path, vals, rs, raw, ssv, sets, stop_time, out_dir,
                                     output_interval_s, step_s, progress, plots, ins_initial=None)
     # the record's Ins parameters as the first --ssv layer (sins_fmu.playback.initial)
-    with tempfile.TemporaryDirectory(prefix="sins_ins0_") as tmp:
+    # an owned folder (tempdirs): what a SIGKILLed run leaves is removed by the next start
+    with contextlib.ExitStack() as cleanup:
+        tmp = owned_tempdir("sins_rec_ins0_")
+        cleanup.callback(remove_tempdir, tmp)
         layer = initial.initial_layer(rs.rec.meta, raw, rs.t, vals["_t0"] + offset, ins_start,
                                       set(ins_start), rs.rec.source, tmp)
         ssv = ([layer] if layer is not None else []) + list(ssv)
