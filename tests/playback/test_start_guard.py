@@ -11,7 +11,8 @@ import pytest
 from sins_core import records
 from sins_fmu import cli, navigation
 from sins_fmu.cosim.results import load_result
-from sins_fmu.playback import recorder
+from sins_fmu.exceptions import InputError
+from sins_fmu.playback import initial, recorder
 
 COMMON = ["--no-progress", "--no-plots", "--output-interval", "0.5"]
 LAT, LON = math.radians(55.75), math.radians(37.6)      # the loop scenario's start
@@ -118,9 +119,19 @@ def test_bad_ins_parameter_values_name_the_record(real_ssp, loop_record, tmp_pat
     capsys.readouterr()
     assert _run(real_ssp, "bad.npz") == 2
     err = _one_line(capsys)
-    assert "ImuPlayback.file: bad.npz: metadata ins_parameters: Ins.lat0_rad = " in err and what in err
+    if value == "NaN":   # the npz reader may refuse it first (not a JSON number): the same file, named
+        assert "bad.npz" in err and "ins_parameters" in err and "NaN" in err
+    else:
+        assert "ImuPlayback.file: bad.npz: metadata ins_parameters: Ins.lat0_rad = " in err and what in err
     assert "sins_ins0_" not in err and "record_ins.ssv" not in err
     assert not (tmp_path / "out" / "result.csv").exists()
+
+
+def test_a_non_finite_value_is_refused_naming_the_key():
+    starts = {"lat0_rad": initial.InsStart(1.0, False, "Real")}
+    with pytest.raises(InputError, match=r"rec.csv: metadata ins_parameters: Ins.lat0_rad = nan: not a finite"):
+        initial.record_layer_values({"Ins.lat0_rad": float("nan")}, starts, "rec.csv")
+    assert initial.record_layer_values({"Ins.lat0_rad": 1}, starts, "rec.csv") == {"Ins.lat0_rad": 1.0}
 
 
 def test_velocity_and_attitude_are_checked_too(real_ssp, tmp_path, monkeypatch, capsys):
