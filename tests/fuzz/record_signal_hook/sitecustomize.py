@@ -75,13 +75,13 @@ def install(point: str) -> None:
         sys.meta_path.insert(0, _AtImport("sins_fmu.cli.commands"))
         return
     if point == "loading":
-        from sins_fmu.cosim import fmi
+        from sins_fmu.cosim import fmi  # noqa: PLC0415 - only the point asked for is imported at start-up
         _after(fmi.Instance, "instantiate", point)
     elif point == "fmu-init":   # the FMUs use this process's sins_core (sins_fmu.navigation)
-        from sins_core import imu
+        from sins_core import imu  # noqa: PLC0415 - only the point asked for is imported at start-up
         _after(imu, "errors_from_parameters", point)
     elif point == "fmu-step":
-        from sins_core import imu
+        from sins_core import imu  # noqa: PLC0415 - only the point asked for is imported at start-up
         calls = {"n": 0}
 
         def fiftieth(*args, **kwargs):
@@ -89,13 +89,13 @@ def install(point: str) -> None:
             return calls["n"] == 50
         _after(imu.ImuModel, "step_into", point, fiftieth)
     elif point == "stepping":
-        from sins_fmu.cosim import master
+        from sins_fmu.cosim import master  # noqa: PLC0415 - only the point asked for is imported at start-up
         _after(master, "advance", point, lambda plan, t0, h, k0, k1: k0 >= 50)
     elif point == "writing":
-        from sins_core import records
+        from sins_core import records  # noqa: PLC0415 - only the point asked for is imported at start-up
         _after(records, "write_npz", point)
     elif point == "done":
-        import sins_fmu.cli as cli
+        import sins_fmu.cli as cli  # noqa: PLC0415 - only the point asked for is imported at start-up
         _after(cli, "run_command", point)
     else:
         raise SystemExit(f"SINS_TEST_SIGNAL_AT={point!r}: unknown point")
