@@ -164,3 +164,26 @@ def test_messages_print_plain_numbers(tmp_path):
     with pytest.raises(InputError) as e:
         allan_deviation(np.zeros(100), 10.0, taus=np.array([0.01]))
     assert "taus [0.01] must be at least one sample" in str(e.value)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["synth", "--coef", "gyro:N=1e-5", "--duration", "1", "--rate", "10", "--seed", "-1"],
+     "argument --seed: '-1' must be a whole number from 0 to 2^63 - 1"),
+    (["synth", "--coef", "gyro:N=1e-5", "--duration", "1", "--rate", "10", "--seed", "9" * 400],
+     "argument --seed: '999999999999999999999999999999' must be a whole number"),
+    (["synth", "--coef", "gyro:N=1e-5", "--duration", "1", "--rate", "10", "--seed", "\uff11\u00b2"],
+     "argument --seed:"),
+    (["fit", "REC", "--reps", "0"], "argument --reps: '0' must be from 1 to 1024"),
+    (["fit", "REC", "--reps", "100000000"], "argument --reps: '100000000' must be from 1 to 1024"),
+    (["fit", "REC", "--tau-min", "-1"], "argument --tau-min: '-1' must be > 0"),
+    (["fit", "REC", "--tau-max", "nan"], "argument --tau-max: 'nan' is not a finite number"),
+    (["fit", "REC", "--t-end", "inf"], "argument --t-end: 'inf' is not a finite number"),
+])
+def test_the_other_numeric_options_have_stated_ranges(tmp_path, capsys, args, words):
+    """Before: a negative seed was a ValueError traceback from numpy, --tau-min -1 was taken."""
+    rec = records.write_csv(tmp_path / "r.csv", 0.01 * np.arange(400), rate=np.zeros((400, 6)))
+    argv = ["allan", *[str(rec) if a == "REC" else a for a in args], "--out", str(tmp_path / "out")]
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    _one_error(capsys, words)

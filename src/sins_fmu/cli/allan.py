@@ -67,6 +67,15 @@ _REASONS = {"shape": "no sum of noise terms has this shape",
             "tilt": "a tilt seen alike by gyros and accelerometers",
             "excess": "the record is above the noise model"}
 
+#: sampling intervals [s] of a record that ``allan fit`` analyses (a 1e308 ms or 1e-300 ms
+#: PSINS interval gives taus that overflow or vanish)
+DT_RANGE_S = (1e-9, 1e6)
+#: the most samples ``allan synth`` makes (--duration x --rate): 10^7 samples of six channels are
+#: 480 MB of increments and about 4 GB while the CSV is written; the synthesis takes ~30 us a step
+MAX_SYNTH_SAMPLES = 10_000_000
+#: the most synthesized realizations ``allan fit --reps`` averages
+MAX_REPS = 1024
+
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add ``allan`` (with ``fit`` and ``synth``) to an argparse subparsers object."""
@@ -84,11 +93,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    "only one)")
     f.add_argument("--stamp", choices=("header", "receive"), default="header",
                    help="ROS bag: times from header.stamp (default) or the receive time")
-    f.add_argument("--t-start", type=float, default=None, metavar="S", help="window start (s)")
-    f.add_argument("--t-end", type=float, default=None, metavar="S", help="window end (s)")
-    f.add_argument("--tau-min", type=float, default=None, metavar="S",
+    f.add_argument("--t-start", type=_finite, default=None, metavar="S", help="window start (s)")
+    f.add_argument("--t-end", type=_finite, default=None, metavar="S", help="window end (s)")
+    f.add_argument("--tau-min", type=_positive, default=None, metavar="S",
                    help="smallest tau used in the fit (s)")
-    f.add_argument("--tau-max", type=float, default=None, metavar="S",
+    f.add_argument("--tau-max", type=_positive, default=None, metavar="S",
                    help="largest tau used in the fit (s; at most duration / 8)")
     f.add_argument("--fit-range", type=_fit_range, default=None, metavar="LO:HI",
                    help="stated-range mode: fit every tau in LO..HI s (no noise ceiling; "
@@ -100,14 +109,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     f.add_argument("--empirical", action="store_true", help="let the model exceed the record "
                    "at taus outside the fit (default: it stays below the record at every tau, "
                    "since motion only adds)")
-    f.add_argument("--reps", type=int, default=None, metavar="R", help="synthesized "
+    f.add_argument("--reps", type=_reps, default=None, metavar="R", help=f"synthesized (1 to {MAX_REPS}) "
                    "realizations averaged for the comparison (default 16; 64 with "
                    "--fit-range, whose minimax fits sit near the tolerance at 90 s)")
     f.add_argument("--ssv", type=Path, default=None, metavar="OUT.ssv",
                    help="write the fitted Imu noise parameters as an SSV")
     f.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="folder for plots and the curve table (default results/allan/<stem>)")
-    f.add_argument("--seed", type=int, default=0, help="seed of the synthesized comparison")
+    f.add_argument("--seed", type=_seed, default=0, help="seed of the synthesized comparison (0 to 2^63 - 1)")
     f.add_argument("--no-plots", action="store_true", help="no figures, no synthesis")
     s = sub.add_parser("synth", help="synthesize noise increments from coefficients")
     src = s.add_mutually_exclusive_group(required=True)
@@ -115,13 +124,43 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                      help="Imu noise parameter set (as written by 'allan fit --ssv')")
     src.add_argument("--coef", action="append", default=None, metavar="SPEC",
                      help="CHANNEL:N=..,B=..,t_c=..,K=..,Q=..,q=.. (repeatable)")
-    s.add_argument("--duration", type=float, required=True, metavar="S", help="length (s)")
-    s.add_argument("--rate", type=float, required=True, metavar="HZ", help="sampling rate")
-    s.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    s.add_argument("--duration", type=float, required=True, metavar="S",
+                   help=f"length (s; --duration x --rate at most {MAX_SYNTH_SAMPLES} samples)")
+    s.add_argument("--rate", type=float, required=True, metavar="HZ",
+                   help=f"sampling rate ({1.0 / DT_RANGE_S[1]:g} to {1.0 / DT_RANGE_S[0]:g} Hz)")
+    s.add_argument("--seed", type=_seed, default=0, help="random seed (default 0; 0 to 2^63 - 1)")
     s.add_argument("--out", type=Path, required=True, metavar="CSV", help="output CSV")
     s.add_argument("--plot", type=Path, default=None, metavar="PNG",
                    help="also plot the synthesized signals")
     return a
+
+
+def _finite(text: str) -> float:
+    x = float(text)
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return x
+
+
+def _positive(text: str) -> float:
+    x = _finite(text)
+    if not x > 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
+    return x
+
+
+def _reps(text: str) -> int:
+    n = int(text)
+    if not 1 <= n <= MAX_REPS:
+        raise argparse.ArgumentTypeError(f"{text!r} must be from 1 to {MAX_REPS}")
+    return n
+
+
+def _seed(text: str) -> int:
+    t = text.strip()
+    if not (t.isascii() and t.isdigit()) or len(t) > 19 or int(t) >= 2 ** 63:
+        raise argparse.ArgumentTypeError(f"{text[:30]!r} must be a whole number from 0 to 2^63 - 1")
+    return int(t)
 
 
 def _fit_range(text: str) -> tuple[float, float]:
@@ -165,11 +204,6 @@ def parse_coef_specs(specs) -> dict:
         for c in chans:
             out[c] = check_coefficients(c, coef, f"--coef {spec!r}")
     return out
-
-
-#: the most samples ``allan synth`` makes (--duration x --rate): 10^7 samples of six channels are
-#: 480 MB of increments and about 4 GB while the CSV is written; the synthesis takes ~30 us a step
-MAX_SYNTH_SAMPLES = 10_000_000
 
 
 def _bytes_text(n: float) -> str:
@@ -330,11 +364,6 @@ def _write_table(path, fits, synth) -> Path:
 
 def _num(x) -> str:
     return repr(float(x)) if math.isfinite(x) else ""
-
-
-#: sampling intervals [s] of a record that ``allan fit`` analyses (a 1e308 ms or 1e-300 ms
-#: PSINS interval gives taus that overflow or vanish)
-DT_RANGE_S = (1e-9, 1e6)
 
 
 def _read_checked(path, fmt, topic="auto", stamp="header", notes=None):
