@@ -11,7 +11,9 @@ naming the version found, the one expected and the workaround:
   its name beside the C bootstrap and what the bootstrap relies on of it;
 * :mod:`sins_compat.pythonfmu_wrapper` (inside an FMU): the slave-script re-execution, the extra
   Py_DECREFs of the fatal path and the leaked ``sys.path`` entry;
-* :mod:`sins_compat.numba_cache` (``sins_core.jit``): the content-keyed kernel cache.
+* :mod:`sins_compat.numba_cache` (``sins_core.jit``): the content-keyed kernel cache;
+* :mod:`sins_compat.pythonfmu_messages` (the master): pythonfmu's text around an FMU's fatal
+  message, taken off for a one-line error (no pythonfmu import).
 
 Dependency direction: a leaf. It imports nothing of sins-fmu; ``sins_core.jit``,
 ``fmu_adapter.base``/``bundle`` and ``sins_fmu.fmubuild.build`` import it, and nothing else reaches into

@@ -52,3 +52,28 @@ def test_an_integral_float_is_an_integer(real_ssp, tmp_path):
 
 class _IntVar:
     type, causality, unit, declaredType, variability = "Integer", "parameter", None, None, "fixed"
+
+
+def test_pythonfmu_wrapper_text_is_taken_off():
+    from sins_compat.pythonfmu_messages import reason  # noqa: PLC0415 - the unit under test
+
+    fatal = ("Fatal py exception encountered: [exitInitializationMode] PyObject_CallMethod\n"
+             "Ins 'Ins': exitInitializationMode: algorithm = 'x' is not one of 'switching'")
+    assert reason(fatal) == "exitInitializationMode: algorithm = 'x' is not one of 'switching'"
+    ctor = "Fatal py exception encountered: [ctor] findClass\nImportError('this FMU was built with core a')"
+    assert reason(ctor) == "ImportError: this FMU was built with core a"
+    assert reason("t = 1.0 s: on_step failed:\n  StepSizeError") == "t = 1.0 s: on_step failed: StepSizeError"
+
+
+def test_an_fmu_refusal_is_one_line_without_pythonfmus_text(real_ssp, tmp_path):
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    r = subprocess.run([sys.executable, "-m", "sins_fmu", "run", str(real_ssp / "ssp" / "loop.ssp"), "--set",
+                        "Ins.algorithm=quaternions", "--stop-time", "1", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert "'quaternions' is not one of 'switching', 'euler', 'quaternion'" in lines[0]
+    assert "Fatal py exception" not in r.stderr and "PyObject" not in r.stderr

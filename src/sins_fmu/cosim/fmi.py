@@ -7,6 +7,8 @@ import ctypes
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
+from sins_compat import pythonfmu_messages
+
 from . import fmulog
 
 CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
@@ -70,11 +72,16 @@ class FmuCallFailed(Exception):
 
 
 def fmu_error_message(exc, comp: str | None, log) -> str:
+    """One line: the failed call and the FMU's own reason, its last error or fatal message
+    (of ``comp``, else of any instance) without pythonfmu's wrapper text; the whole log stays in
+    the SimulationError and the summary."""
     msg = f"{comp}: {exc}" if comp else str(exc)
-    text = fmulog.format_messages(log, instance=comp, min_status=1) or \
-        fmulog.format_messages(log, min_status=1)
-    if text:
-        msg += "\nFMU log:\n" + text
+    errors = [r for r in log if r[1] >= 3]
+    mine = [r for r in errors if r[0] == comp] or errors
+    # the last message that says something (pythonfmu's fatal text may be just "unknown error")
+    whys = [w for w in (pythonfmu_messages.reason(r[3]) for r in mine) if w and w != "unknown error"]
+    if whys:
+        msg = f"{msg.rstrip('.')}: {whys[-1]}"
     return msg
 
 
