@@ -8,9 +8,8 @@ import inspect
 import subprocess
 import sys
 
-from repo_paths import ROOT
-
 import sins_fmu
+from repo_paths import ROOT
 from sins_fmu import api
 
 

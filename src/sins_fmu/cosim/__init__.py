@@ -8,6 +8,6 @@ calls), ``plan`` (the typed step plan), ``stepper`` (the plan compiled to straig
 ``master`` (the loop), ``observer``, ``events``, ``finite`` (non-finite values at output points),
 ``fmulog``, ``results``.
 
-May import: fmpy, numpy, tqdm and sins_fmu's exceptions, fileio, tempdirs and SSP modules
-(``sins_fmu.ssp``). Never sins_core, the CLI, or the studies; no component names.
+May import: fmpy, numpy, sins_compat.pythonfmu_messages and sins_fmu's exceptions, fileio,
+progress, tempdirs and SSP modules (``sins_fmu.ssp``). Never sins_core, the CLI, or the studies; no component names.
 """

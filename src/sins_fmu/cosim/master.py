@@ -26,16 +26,15 @@ from __future__ import annotations
 
 import contextlib
 import signal
-import sys
 import threading
 import time as _time
 from pathlib import Path
 from typing import Iterable, Sequence
 
 from fmpy.fmi1 import FMICallException
-from tqdm import tqdm
 
 from ..exceptions import InputError, SimulationError
+from ..progress import progress
 from ..ssp import parameters as params_mod
 from ..ssp import variable_type
 from . import fmulog
@@ -172,9 +171,8 @@ def block_ends(n_steps: int, every: int, chunk: int = 1000) -> list[int]:
 
 
 def progress_bar(total: int, enabled: bool, desc: str):
-    disable = not enabled or not (hasattr(sys.stderr, "isatty") and sys.stderr.isatty())
-    return tqdm(total=total, unit="step", unit_scale=True, desc=desc, disable=disable,
-                mininterval=0.5, file=sys.stderr)
+    """The steps' progress (sins_fmu.progress: a bar on a terminal, else a line every 10 %)."""
+    return progress(total, enabled, desc, "step")
 
 
 def simulate(setup, out_dir, observers: Sequence = (), progress: bool = True,

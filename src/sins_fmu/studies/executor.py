@@ -20,7 +20,6 @@ import os
 import platform
 import shutil
 import signal
-import sys
 import tempfile
 import threading
 import time
@@ -29,11 +28,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from .. import navigation
 from ..cosim.results import load_result, write_json
 from ..exceptions import InputError, SimulationError
+from ..progress import progress
 from ..tempdirs import owned_tempdir
 from . import direct
 from .defaults import DEFAULT_CONNECT_TIMEOUT_S
@@ -262,8 +261,7 @@ def write_run(run: Run, result: dict) -> None:
 
 
 def _bar(total: int, initial: int, enabled: bool, desc: str):
-    disable = not enabled or not (hasattr(sys.stderr, "isatty") and sys.stderr.isatty())
-    return tqdm(total=total, initial=initial, unit="run", desc=desc, disable=disable, file=sys.stderr)
+    return progress(total, enabled, desc, "run", initial)
 
 
 def _failed(scenario: str, e: Exception) -> dict:
