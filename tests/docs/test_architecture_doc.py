@@ -8,7 +8,7 @@ from collections import defaultdict
 from repo_paths import ROOT, SRC
 
 OURS = ("sins_core", "sins_compat", "fmu_adapter", "imu_fmu", "ins_fmu", "trajectory_fmu", "sins_fmu")
-BASE = ("exceptions", "fileio", "locations", "tempdirs")
+BASE = ("exceptions", "fileio", "locations", "progress", "tempdirs")
 
 
 def _unit(module: str) -> str:

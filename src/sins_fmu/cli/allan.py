@@ -57,6 +57,7 @@ from ..noise.records import CHANNELS, FORMATS, read_record
 from ..noise.result import agreement_tolerance
 from ..noise.synthesis import synthesized_curves
 from .exits import EXIT_OK, writable_dir, writable_file
+from .options import out_path
 
 _COEFS = ("N", "B", "t_c", "K", "Q", "q")
 _UNITS = {"gyro": {"N": "rad/sqrt(s)", "B": "rad/s", "t_c": "s", "K": "rad/s/sqrt(s)",
@@ -114,7 +115,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    "--fit-range, whose minimax fits sit near the tolerance at 90 s)")
     f.add_argument("--ssv", type=Path, default=None, metavar="OUT.ssv",
                    help="write the fitted Imu noise parameters as an SSV")
-    f.add_argument("--out", type=Path, default=None, metavar="DIR",
+    f.add_argument("--out", type=out_path, default=None, metavar="DIR",
                    help="folder for plots and the curve table (default results/allan/<stem>)")
     f.add_argument("--seed", type=_seed, default=0, help="seed of the synthesized comparison (0 to 2^63 - 1)")
     f.add_argument("--no-plots", action="store_true", help="no figures, no synthesis")
@@ -129,7 +130,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     s.add_argument("--rate", type=float, required=True, metavar="HZ",
                    help=f"sampling rate ({1.0 / DT_RANGE_S[1]:g} to {1.0 / DT_RANGE_S[0]:g} Hz)")
     s.add_argument("--seed", type=_seed, default=0, help="random seed (default 0; 0 to 2^63 - 1)")
-    s.add_argument("--out", type=Path, required=True, metavar="CSV", help="output CSV")
+    s.add_argument("--out", type=out_path, required=True, metavar="CSV", help="output CSV")
     s.add_argument("--plot", type=Path, default=None, metavar="PNG",
                    help="also plot the synthesized signals")
     return a

@@ -26,6 +26,7 @@ from ..noise.imu_spec import (
     write_preset,
 )
 from .exits import EXIT_OK, writable_file
+from .options import out_path
 
 _FIGURES = (("arw", "DEG/RTH", "gyro angle random walk, deg/sqrt(h)"),
             ("vrw", "M/S/RTH", "accelerometer velocity random walk, m/s/sqrt(h)"),
@@ -56,7 +57,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="the bias instability quoted is the ADEV minimum (default) or the IEEE 952 B")
     m.add_argument("--kalibr", type=Path, default=None, metavar="IMU.yaml", help="read a Kalibr imu.yaml")
     m.add_argument("--source", default="", help="where the figures come from (written into the SSV)")
-    m.add_argument("--out", type=Path, required=True, metavar="F.ssv", help="the Imu parameter set")
+    m.add_argument("--out", type=out_path, required=True, metavar="F.ssv", help="the Imu parameter set")
     s = sub.add_parser("show", help="an Imu SSV in datasheet figures")
     s.add_argument("ssv", type=Path, help="Imu parameter set, e.g. ssp/imu/adis16405.ssv")
     s.add_argument("--convention", choices=CONVENTIONS, default="adev-min",
