@@ -15,9 +15,6 @@ from ..studies import montecarlo
 from .exits import EXIT_OK, EXIT_SIMULATION, writable_dir, writable_file
 from .options import out_path, shared
 
-ERROR_KEYS = ("pitch_deg", "roll_deg", "heading_deg", "north_m", "east_m", "horizontal_m", "alt_m",
-              "pitch_output_deg", "roll_output_deg", "psi_output_deg", "grid_heading_output_deg")
-
 
 def add_parsers(sub) -> None:
     """Add ``build``, ``run``, ``record`` and ``montecarlo`` to the subparsers ``sub``."""
@@ -103,7 +100,7 @@ def _run(args) -> int:
     out = args.out if args.out is not None else Path("results") / summary["scenario"]
     print(f"{summary['scenario']}: {summary['steps']} steps of {summary['step_s']} s to "
           f"{summary['stop_time_s']} s in {summary['wall_s']:.1f} s wall -> {out}")
-    for key in ERROR_KEYS:
+    for key in summary["final"]:     # sins_core.errors.ERROR_KEYS, in their order
         print(f"  {key:<23} final {_fmt(summary['final'][key]):>12}   "
               f"max|.| {_fmt(summary['max_abs'][key]):>12}")
     for e in summary["events"]:
