@@ -10,14 +10,31 @@
  *     the two last are asked for the same keys (`python -I -c ...`);
  *  2. if no Python is in the process yet: dlopen()s its libpython with RTLD_GLOBAL (pythonfmu's
  *     library leaves the C-API symbols undefined), starts it once with an isolated configuration
- *     (the host's PYTHON* variables are ignored; program name = the recorded executable, so a
+ *     in UTF-8 mode (the host's locale may be "C": FMI strings and paths are UTF-8 all the same;
+ *     the host's PYTHON* variables are ignored; program name = the recorded executable, so a
  *     virtual environment's pyvenv.cfg applies), releases the GIL and never finalizes it;
  *     in a Python host (fmpy, libcosimpy) the host's own interpreter is used as it is;
  *  3. adds the recorded site-packages (site.addsitedir, .pth files included) and checks that numpy
  *     imports (else: a logged error naming what is missing and where it looked, and NULL), and
  *     logs a warning if numba does not (the kernels then run uncompiled);
  *  4. dlopen()s pythonfmu's own library, kept next to this file as SINS_WRAPPED_LIB, RTLD_LOCAL.
- * Every FMI 2.0 function is forwarded to it. The first fmi2Instantiate of each FMU library is
+ * Every FMI 2.0 function is forwarded to it, after the checks pythonfmu's library lacks (each of
+ * which crashed the host before):
+ *  - the resource location is decoded here (pythonfmu 0.7.0 only turns "%20" into a space and cuts
+ *    "file://", so a folder with any other percent-encoded byte -- ', ", \, %, non-ASCII -- was
+ *    not found, its findClass returned NULL without a Python error and the constructor called
+ *    PyObject_Call(NULL): SIGSEGV); `file:///p`, `file://localhost/p`, `file:/p` and a plain
+ *    `/p` are accepted, %XX decoded, the folder must hold slavemodule.txt and the slave script,
+ *    and pythonfmu gets `file://<decoded path>` (a path containing "%20" itself is refused: pythonfmu
+ *    would change it); a NULL or non-UTF-8 instance name or resource path is refused (pythonfmu
+ *    builds Python strings from them and crashes on a NULL);
+ *  - live instances and FMU states are kept in registries: fmi2FreeInstance of a freed or unknown
+ *    component does nothing, any other call with one returns fmi2Error (no logger of it can be
+ *    trusted, so nothing is logged); an FMU state that this library did not hand out (or that was
+ *    freed) is refused with fmi2Error instead of being Py_DECREF'd, and fmi2SerializeFMUstate
+ *    checks the host's buffer size (pythonfmu copies as many bytes as the host says, reading past
+ *    its own).
+ * The first fmi2Instantiate of each FMU library is
  * serialised by a lock of that library; two different FMUs instantiated at the same moment from
  * two threads of a host without Python could both try to start it (hosts instantiate in turn). The component this library returns wraps
  * pythonfmu's: the callbacks pythonfmu gets carry a logger that never passes NULL to the host's
@@ -77,6 +94,38 @@ typedef struct {
     fmi2CallbackFunctions mine;     /* what pythonfmu gets: our logger, env = this struct */
     char name[256];
 } Instance;
+
+/* ---- registries of live instances and FMU states (a pointer set each, under reg_lock) ----- */
+typedef struct { void** p; size_t n, cap; } PtrSet;
+static pthread_mutex_t reg_lock = PTHREAD_MUTEX_INITIALIZER;
+static PtrSet live_instances, live_states;
+
+static int set_add(PtrSet* s, void* p) {
+    int ok = 1;
+    pthread_mutex_lock(&reg_lock);
+    if (s->n == s->cap) {
+        size_t cap = s->cap ? 2 * s->cap : 16;
+        void** q = realloc(s->p, cap * sizeof *q);
+        if (q) { s->p = q; s->cap = cap; } else ok = 0;
+    }
+    if (ok) s->p[s->n++] = p;
+    pthread_mutex_unlock(&reg_lock);
+    return ok;
+}
+
+static int set_find(PtrSet* s, void* p, int remove) {   /* 1 if p is in s (and removed if asked) */
+    int found = 0;
+    if (!p) return 0;
+    pthread_mutex_lock(&reg_lock);
+    for (size_t i = 0; i < s->n; i++) {
+        if (s->p[i] != p) continue;
+        found = 1;
+        if (remove) s->p[i] = s->p[--s->n];
+        break;
+    }
+    pthread_mutex_unlock(&reg_lock);
+    return found;
+}
 
 /* ---- messages to the host's logger, never with a NULL string ------------------------------ */
 static const char* category_of(fmi2Status st) {
@@ -138,6 +187,8 @@ static struct {  /* the Python C API, looked up in the process or in the loaded 
     int (*IsInitialized)(void);
     const char* (*GetVersion)(void);
     void (*InitIsolatedConfig)(PyConfig*);
+    void (*PreInitIsolatedConfig)(PyPreConfig*);
+    PyStatus (*PreInitialize)(const PyPreConfig*);
     PyStatus (*SetBytesString)(PyConfig*, wchar_t**, const char*);
     void (*ConfigClear)(PyConfig*);
     PyStatus (*InitializeFromConfig)(const PyConfig*);
@@ -162,6 +213,7 @@ static int resolve_python(void* where, char* err, size_t errsz) {
         snprintf(err, errsz, "%s not found in the interpreter's library", name); return 0; }
     SYM(IsInitialized, "Py_IsInitialized") SYM(GetVersion, "Py_GetVersion")
     SYM(InitIsolatedConfig, "PyConfig_InitIsolatedConfig") SYM(SetBytesString, "PyConfig_SetBytesString")
+    SYM(PreInitIsolatedConfig, "PyPreConfig_InitIsolatedConfig") SYM(PreInitialize, "Py_PreInitialize")
     SYM(ConfigClear, "PyConfig_Clear") SYM(InitializeFromConfig, "Py_InitializeFromConfig")
     SYM(StatusException, "PyStatus_Exception") SYM(SaveThread, "PyEval_SaveThread")
     SYM(GILEnsure, "PyGILState_Ensure") SYM(GILRelease, "PyGILState_Release")
@@ -385,6 +437,19 @@ static int start_python(const char* bindir) {
         return 0;
     }
     if (py.IsInitialized()) return 1;
+    /* UTF-8 mode, whatever the host's locale (a host run with env -i has LC_CTYPE "C"): FMI strings,
+     * instance names and the resource folder are UTF-8, and with the C locale's ASCII file-system
+     * encoding Python could not even import the slave script from a folder named in UTF-8; the
+     * host's own locale is left alone (configure_locale = 0 in the isolated pre-configuration) */
+    PyPreConfig pre;
+    py.PreInitIsolatedConfig(&pre);
+    pre.utf8_mode = 1;
+    PyStatus pst = py.PreInitialize(&pre);
+    if (py.StatusException(pst)) {
+        snprintf(failure, sizeof failure, "Python %s (%s) does not pre-initialize: %s", interp.version,
+                 interp.executable, pst.err_msg ? pst.err_msg : "unknown error");
+        return 0;
+    }
     PyConfig cfg;
     py.InitIsolatedConfig(&cfg);
     cfg.install_signal_handlers = 0;   /* leave SIGINT etc. to the host */
@@ -437,6 +502,85 @@ static int set_up(char* warning, size_t warnsz) {
     return 1;
 }
 
+/* ---- the resource location -------------------------------------------------------------- */
+static int hexval(char c) {
+    if (c >= '0' && c <= '9') return c - '0';
+    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+    return -1;
+}
+
+/* 1 if the NUL-terminated s is well-formed UTF-8 (no overlong forms, surrogates or > U+10FFFF) */
+static int is_utf8(const char* s) {
+    const unsigned char* u = (const unsigned char*)s;
+    while (*u) {
+        unsigned c = *u, n, cp;
+        if (c < 0x80) { u++; continue; }
+        if (c >= 0xC2 && c <= 0xDF) { n = 1; cp = c & 0x1F; }
+        else if (c >= 0xE0 && c <= 0xEF) { n = 2; cp = c & 0x0F; }
+        else if (c >= 0xF0 && c <= 0xF4) { n = 3; cp = c & 0x07; }
+        else return 0;
+        for (unsigned k = 1; k <= n; k++) {
+            if ((u[k] & 0xC0) != 0x80) return 0;
+            cp = (cp << 6) | (u[k] & 0x3F);
+        }
+        if ((n == 2 && (cp < 0x800 || (cp >= 0xD800 && cp <= 0xDFFF))) || (n == 3 && (cp < 0x10000 || cp > 0x10FFFF)))
+            return 0;
+        u += n + 1;
+    }
+    return 1;
+}
+
+/* the folder named by an FMI resource location (file:///p, file://localhost/p, file:/p or a plain
+ * absolute path /p), percent-decoded: %XX with two hex digits is the byte XX, any other '%' stays
+ * (a host that passes a raw path); 0 and `why` if it is not a usable folder of this FMU */
+static int resource_folder(const char* uri, char* out, size_t outsz, char* why, size_t whysz) {
+    const char* p;
+    if (!uri) { snprintf(why, whysz, "no resource location given (NULL)"); return 0; }
+    if (!strncmp(uri, "file://", 7)) {
+        p = uri + 7;
+        if (!strncmp(p, "localhost/", 10)) p += 9;
+        else if (*p != '/') { snprintf(why, whysz, "resource location '%.400s' names a host, not a local folder", uri); return 0; }
+    } else if (!strncmp(uri, "file:", 5)) {
+        p = uri + 5;
+    } else {
+        p = uri;
+    }
+    if (*p != '/') { snprintf(why, whysz, "resource location '%.400s' is not a file URI of an absolute path", uri); return 0; }
+    size_t n = 0;
+    for (; *p; p++) {
+        char c = *p;
+        int hi, lo;
+        if (c == '%' && (hi = hexval(p[1])) >= 0 && (lo = hexval(p[2])) >= 0) {
+            c = (char)(hi * 16 + lo);
+            p += 2;
+            if (!c) { snprintf(why, whysz, "resource location '%.400s' encodes a NUL byte (%%00)", uri); return 0; }
+        }
+        if (n + 1 >= outsz) { snprintf(why, whysz, "resource location '%.400s' is longer than PATH_MAX", uri); return 0; }
+        out[n++] = c;
+    }
+    while (n > 1 && out[n - 1] == '/') n--;
+    out[n] = 0;
+    if (!is_utf8(out)) { snprintf(why, whysz, "resource folder '%.400s' is not UTF-8 (Python cannot name it)", out); return 0; }
+    if (strstr(out, "%20")) {
+        snprintf(why, whysz, "resource folder '%.400s' contains \"%%20\", which pythonfmu 0.7.0 turns into a space; "
+                 "extract the FMU into a folder without it", out);
+        return 0;
+    }
+    /* what pythonfmu reads next; without it its findClass returns NULL and its constructor crashes */
+    char file[PATH_MAX + 64], module[256] = "";
+    snprintf(file, sizeof file, "%s/slavemodule.txt", out);
+    FILE* f = fopen(file, "r");
+    if (!f) { snprintf(why, whysz, "resource folder '%.400s' has no readable slavemodule.txt (is it this FMU's resources folder?)", out); return 0; }
+    if (!fgets(module, sizeof module, f)) module[0] = 0;
+    fclose(f);
+    module[strcspn(module, "\r\n")] = 0;
+    if (!module[0] || strchr(module, '/')) { snprintf(why, whysz, "'%.400s' names no slave module", file); return 0; }
+    snprintf(file, sizeof file, "%s/%s.py", out, module);
+    if (access(file, R_OK)) { snprintf(why, whysz, "slave script '%.400s' is missing", file); return 0; }
+    return 1;
+}
+
 /* ---- the FMI 2.0 functions ---------------------------------------------------------------- */
 EXPORT const char* fmi2GetTypesPlatform(void) { return "default"; }
 EXPORT const char* fmi2GetVersion(void) { return "2.0"; }
@@ -444,7 +588,17 @@ EXPORT const char* fmi2GetVersion(void) { return "2.0"; }
 EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
                                      const fmi2CallbackFunctions* functions, fmi2Boolean visible,
                                      fmi2Boolean loggingOn) {
-    char warning[2048] = "";
+    char warning[2048] = "", why[1024], folder[PATH_MAX], uri[PATH_MAX + 16];
+    if (!name || !is_utf8(name)) {
+        host_log(functions, name && is_utf8(name) ? name : "", fmi2Error, NULL,
+                 name ? "fmi2Instantiate: instanceName is not UTF-8" : "fmi2Instantiate: instanceName is NULL");
+        return NULL;
+    }
+    if (!resource_folder(resources, folder, sizeof folder, why, sizeof why)) {
+        host_logf(functions, name, fmi2Error, "fmi2Instantiate: %s", why);
+        return NULL;
+    }
+    snprintf(uri, sizeof uri, "file://%s", folder);
     pthread_mutex_lock(&lock);
     int ok = set_up(warning, sizeof warning);
     int warn = ok && warning[0] && !warned;
@@ -458,31 +612,40 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     Instance* x = calloc(1, sizeof *x);
     if (!x) { host_log(functions, name, fmi2Error, NULL, "fmi2Instantiate: out of memory"); return NULL; }
     if (functions) x->host = *functions;
-    snprintf(x->name, sizeof x->name, "%s", name ? name : "");
+    snprintf(x->name, sizeof x->name, "%s", name);
     x->mine = x->host;
-    x->mine.logger = wrapped_logger;
+    x->mine.logger = wrapped_logger;   /* never NULL for pythonfmu, which calls it unchecked */
     x->mine.stepFinished = NULL;   /* pythonfmu never steps asynchronously */
     x->mine.componentEnvironment = x;
     x->inner = ((fmi2Component (*)(fmi2String, fmi2Type, fmi2String, fmi2String, const fmi2CallbackFunctions*,
                                    fmi2Boolean, fmi2Boolean))wrapped.fmi2Instantiate)(
-        name, type, guid, resources, functions ? &x->mine : NULL, visible, loggingOn);
+        name, type, guid ? guid : "", uri, &x->mine, visible, loggingOn);
     if (!x->inner) { free(x); return NULL; }
+    if (!set_add(&live_instances, x)) {
+        ((void (*)(fmi2Component))wrapped.fmi2FreeInstance)(x->inner);
+        free(x);
+        host_log(functions, name, fmi2Error, NULL, "fmi2Instantiate: out of memory");
+        return NULL;
+    }
     return x;
 }
 
 EXPORT void fmi2FreeInstance(fmi2Component c) {
     Instance* x = c;
-    if (!x) return;
+    if (!set_find(&live_instances, x, 1)) return;   /* NULL, unknown or already freed: nothing to do */
     ((void (*)(fmi2Component))wrapped.fmi2FreeInstance)(x->inner);
+    memset(x, 0, sizeof *x);
     free(x);
 }
+
+/* the component, if it is a live instance of this library (else the call returns fmi2Error) */
+#define LIVE(c) Instance* x = c; if (!set_find(&live_instances, x, 0)) return fmi2Error;
 
 /* the other functions: unwrap the component, call pythonfmu's */
 #define FWD(fn, params, args) \
     typedef fmi2Status (*fn##_f) params; \
     EXPORT fmi2Status fn params { \
-        Instance* x = c; \
-        if (!x) return fmi2Error; \
+        LIVE(c) \
         return ((fn##_f)wrapped.fn) args; \
     }
 
@@ -501,12 +664,6 @@ FWD(fmi2SetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, cons
 FWD(fmi2SetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]), (x->inner, vr, n, v))
 FWD(fmi2SetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]), (x->inner, vr, n, v))
 FWD(fmi2SetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]), (x->inner, vr, n, v))
-FWD(fmi2GetFMUstate, (fmi2Component c, fmi2FMUstate* s), (x->inner, s))
-FWD(fmi2SetFMUstate, (fmi2Component c, fmi2FMUstate s), (x->inner, s))
-FWD(fmi2FreeFMUstate, (fmi2Component c, fmi2FMUstate* s), (x->inner, s))
-FWD(fmi2SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate s, size_t* n), (x->inner, s, n))
-FWD(fmi2SerializeFMUstate, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n), (x->inner, s, b, n))
-FWD(fmi2DeSerializeFMUstate, (fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* s), (x->inner, b, n, s))
 FWD(fmi2GetDirectionalDerivative, (fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[],
                                    size_t nz, const fmi2Real dv[], fmi2Real dz[]), (x->inner, u, nu, z, nz, dv, dz))
 FWD(fmi2SetRealInputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[],
@@ -520,3 +677,89 @@ FWD(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Real* v), (
 FWD(fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Integer* v), (x->inner, k, v))
 FWD(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean* v), (x->inner, k, v))
 FWD(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind k, fmi2String* v), (x->inner, k, v))
+
+/* ---- FMU states ----------------------------------------------------------------------------- */
+static int known_state(Instance* x, fmi2FMUstate s, const char* fn) {
+    if (set_find(&live_states, s, 0)) return 1;
+    host_logf(&x->host, x->name, fmi2Error, "%s: %s FMU state", fn,
+              s ? "unknown (never handed out by this FMU, or already freed)" : "NULL");
+    return 0;
+}
+
+EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) {
+    LIVE(c)
+    if (!s) { host_log(&x->host, x->name, fmi2Error, NULL, "fmi2GetFMUstate: NULL FMUstate pointer"); return fmi2Error; }
+    fmi2FMUstate old = *s;
+    if (set_find(&live_states, old, 1))   /* FMI: a state handed in is updated; here it is replaced */
+        ((fmi2Status (*)(fmi2Component, fmi2FMUstate*))wrapped.fmi2FreeFMUstate)(x->inner, &old);
+    *s = NULL;   /* anything else handed in is no state of ours: never touched */
+    fmi2Status st = ((fmi2Status (*)(fmi2Component, fmi2FMUstate*))wrapped.fmi2GetFMUstate)(x->inner, s);
+    if (st <= fmi2Warning && *s && !set_add(&live_states, *s)) {
+        host_log(&x->host, x->name, fmi2Error, NULL, "fmi2GetFMUstate: out of memory");
+        ((fmi2Status (*)(fmi2Component, fmi2FMUstate*))wrapped.fmi2FreeFMUstate)(x->inner, s);
+        *s = NULL;
+        return fmi2Error;
+    }
+    return st;
+}
+
+EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
+    LIVE(c)
+    if (!known_state(x, s, "fmi2SetFMUstate")) return fmi2Error;
+    return ((fmi2Status (*)(fmi2Component, fmi2FMUstate))wrapped.fmi2SetFMUstate)(x->inner, s);
+}
+
+EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* s) {
+    LIVE(c)
+    if (!s || !*s) return fmi2OK;   /* FMI: freeing a NULL state does nothing */
+    if (!set_find(&live_states, *s, 1)) {
+        host_log(&x->host, x->name, fmi2Error, NULL,
+                 "fmi2FreeFMUstate: unknown FMU state (never handed out by this FMU, or already freed)");
+        return fmi2Error;
+    }
+    fmi2Status st = ((fmi2Status (*)(fmi2Component, fmi2FMUstate*))wrapped.fmi2FreeFMUstate)(x->inner, s);
+    *s = NULL;
+    return st;
+}
+
+EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t* n) {
+    LIVE(c)
+    if (!known_state(x, s, "fmi2SerializedFMUstateSize")) return fmi2Error;
+    if (!n) { host_log(&x->host, x->name, fmi2Error, NULL, "fmi2SerializedFMUstateSize: NULL size pointer"); return fmi2Error; }
+    return ((fmi2Status (*)(fmi2Component, fmi2FMUstate, size_t*))wrapped.fmi2SerializedFMUstateSize)(x->inner, s, n);
+}
+
+EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) {
+    LIVE(c)
+    if (!known_state(x, s, "fmi2SerializeFMUstate")) return fmi2Error;
+    size_t need = 0;
+    fmi2Status st = ((fmi2Status (*)(fmi2Component, fmi2FMUstate, size_t*))wrapped.fmi2SerializedFMUstateSize)(
+        x->inner, s, &need);
+    if (st > fmi2Warning) return st;
+    if (!b || n < need) {
+        host_logf(&x->host, x->name, fmi2Error, "fmi2SerializeFMUstate: a buffer of %zu bytes%s; the state needs %zu",
+                  n, b ? "" : " (NULL)", need);
+        return fmi2Error;
+    }
+    return ((fmi2Status (*)(fmi2Component, fmi2FMUstate, fmi2Byte*, size_t))wrapped.fmi2SerializeFMUstate)(
+        x->inner, s, b, need);
+}
+
+EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* s) {
+    LIVE(c)
+    if (!s || !b) {
+        host_log(&x->host, x->name, fmi2Error, NULL, "fmi2DeSerializeFMUstate: NULL bytes or FMUstate pointer");
+        return fmi2Error;
+    }
+    fmi2FMUstate got = NULL;
+    fmi2Status st = ((fmi2Status (*)(fmi2Component, const fmi2Byte*, size_t, fmi2FMUstate*))wrapped.fmi2DeSerializeFMUstate)(
+        x->inner, b, n, &got);
+    if (st > fmi2Warning || !got) return st > fmi2Warning ? st : fmi2Error;
+    if (!set_add(&live_states, got)) {
+        host_log(&x->host, x->name, fmi2Error, NULL, "fmi2DeSerializeFMUstate: out of memory");
+        ((fmi2Status (*)(fmi2Component, fmi2FMUstate*))wrapped.fmi2FreeFMUstate)(x->inner, &got);
+        return fmi2Error;
+    }
+    *s = got;
+    return st;
+}
