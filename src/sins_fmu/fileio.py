@@ -19,6 +19,26 @@ from pathlib import Path
 
 from . import tempdirs
 
+#: where the commands write when no --out is given (docs/cli.md, "Output folders")
+RESULTS_DIR = Path("results")
+
+
+def default_output_dir(name: str, reuse=None, root=None) -> Path:
+    """The output folder of a command without ``--out``: ``results/<name>``, or, if that holds
+    anything, the first free ``results/<name>-2``, ``-3``, ...: a default folder never replaces
+    another run's results. ``reuse(folder)``: True for a folder the command may go on in (a batch
+    resumes its own runs there). ``name`` comes from the command line (an SSP's file name), never
+    from a file's contents."""
+    root = RESULTS_DIR if root is None else Path(root)
+    base = root / name
+    for k in range(1, 10_000):
+        folder = base if k == 1 else root / f"{name}-{k}"
+        if not folder.exists() or (folder.is_dir() and not any(folder.iterdir())):
+            return folder
+        if reuse is not None and folder.is_dir() and reuse(folder):
+            return folder
+    raise ValueError(f"{root}: {name}-2 to {name}-9999 are all taken; give --out")
+
 
 def contained(root, path) -> Path:
     """``path`` resolved, if it lies inside the resolved folder ``root`` (or is it); else

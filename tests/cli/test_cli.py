@@ -9,7 +9,7 @@ import pytest
 
 from repo_paths import ROOT
 from sins_fmu import cli, navigation, ssp
-from sins_fmu.cli import commands
+from sins_fmu.fmubuild import project
 
 
 def run_cli(argv, capsys):
@@ -125,7 +125,7 @@ def test_build_command_calls_build_all(tmp_path, capsys, monkeypatch):
         return {"fmus": {"Ins": tmp_path / "Ins.fmu"}, "sources": [tmp_path / "loop.ssv"],
                 "archives": {"loop": tmp_path / "loop.ssp"}}
 
-    monkeypatch.setattr(commands, "build_all", fake_build_all)
+    monkeypatch.setattr(project, "build_all", fake_build_all)   # imported by the command when it runs
     code, out, err = run_cli(["build", "--force", "--root", str(tmp_path)], capsys)
     assert code == 0, err
     assert seen == {"root": tmp_path, "force": True}

@@ -317,7 +317,8 @@ def test_failed_run_is_recorded_batch_goes_on_and_exit_code_says_so(loop_ssp, tm
     (["--sweep", "Imu.seed=1:3:3"], ["Imu.seed", "--seeds"]),
     (["--sweep", "Ins.rtol=1:2:2"], ["Ins.rtol", "maximum"]),
     (["--ssv-table", "missing.txt"], ["missing.txt"]),
-    (["--workers", "0"], ["--workers 0"]),
+    (["--workers", "0"], ["--jobs 0"]),       # --workers: batch's older name of --jobs
+    (["--jobs", "0"], ["--jobs 0"]),
     (["--seeds", "0"], ["--seeds 0"]),
 ])
 def test_bad_input_one_clear_error_exit_2(loop_ssp, tmp_path, capsys, extra, words):

@@ -21,6 +21,7 @@ import signal
 import sys
 import threading
 
+from . import catalog
 from .exits import EXIT_INPUT, EXIT_OK, EXIT_SIMULATION, PROG, Parser, report, run_command
 
 __all__ = ["main", "EXIT_OK", "EXIT_INPUT", "EXIT_SIMULATION"]
@@ -34,18 +35,31 @@ def __getattr__(name):  # ``cli.commands`` etc. without importing them with the 
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _parser() -> Parser:
-    from . import allan, batch, budget, commands, imu_spec  # noqa: PLC0415 - after main's signal handling
+def _chosen(argv) -> str | None:
+    """The command named on the command line (its first word that is not an option)."""
+    words = sys.argv[1:] if argv is None else list(argv)
+    return next((w for w in words if not w.startswith("-")), None)
+
+
+def _parser(argv=None) -> Parser:
+    """The parser: the named command's full sub-parser (its module imported now, after main's
+    signal handling), every other command as its name and help only (catalog), so that
+    ``--help`` and a mistyped command line import none of the machinery."""
+    from .. import __version__  # noqa: PLC0415 - light: the package imports nothing heavy
 
     p = Parser(prog=PROG, description="Strapdown INS co-simulation: build and run the "
-               "Trajectory/Imu/Ins FMUs as an SSP.")
+               "Trajectory/Imu/Ins FMUs as an SSP.",
+               epilog="sins-fmu COMMAND --help describes a command, with an example.")
+    p.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
-    commands.add_parsers(sub)
-    budget.add_parser(sub).set_defaults(func=budget.main_budget)
-    batch.add_parser(sub).set_defaults(func=batch.main_batch)
-    allan.add_parser(sub).set_defaults(func=allan.main_allan)
-    imu_spec.add_parser(sub).set_defaults(func=imu_spec.main_imu_spec)
+    chosen = catalog.COMMANDS.get(_chosen(argv))
+    for name, c in catalog.COMMANDS.items():
+        if chosen is not None and c.module == chosen.module:
+            if name == next(n for n, k in catalog.COMMANDS.items() if k.module == c.module):
+                importlib.import_module(f"{__name__}.{c.module}").add_parsers(sub)
+        else:
+            sub.add_parser(name, help=c.help)
     return p
 
 
@@ -86,7 +100,7 @@ def main(argv=None) -> int:
     """``sins-fmu ...``: parse ``argv`` (default ``sys.argv[1:]``), run, return the exit code
     (module docstring: signals)."""
     if threading.current_thread() is not threading.main_thread():
-        args = _parser().parse_args(argv)
+        args = _parser(argv).parse_args(argv)
         return run_command(args.func, args)
     signals = (signal.SIGINT, signal.SIGTERM)
     old = {s: signal.getsignal(s) for s in signals}
@@ -96,7 +110,7 @@ def main(argv=None) -> int:
             signal.signal(s, starting)
     try:
         try:
-            args = _parser().parse_args(argv)
+            args = _parser(argv).parse_args(argv)
         except KeyboardInterrupt:   # a second Ctrl-C while starting
             return _interrupted(signal.SIGINT, "while starting: nothing done")
         if starting.signum is not None:

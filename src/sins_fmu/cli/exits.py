@@ -12,7 +12,9 @@
 from __future__ import annotations
 
 import argparse
+import difflib
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -36,6 +38,12 @@ class Parser(argparse.ArgumentParser):
     """argparse with the CLI's format and exit code for usage errors (one line, exit 2)."""
 
     def error(self, message):
+        m = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+        if m:   # a near miss of a command or a choice: say which was meant
+            choices = re.findall(r"'([^']*)'", m.group(2))
+            close = difflib.get_close_matches(m.group(1), choices, n=1, cutoff=0.6)
+            if close:
+                message = f"{message}; did you mean {close[0]!r}?"
         raise SystemExit(report(f"{message} (see {self.prog} --help)", EXIT_INPUT))
 
 

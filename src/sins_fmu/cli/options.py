@@ -27,17 +27,25 @@ _OPTIONS = {
                              dest="sets", help="parameter override(s), applied last, in order "
                              "(repeatable); the value is parsed by the variable's type")),
     "stop-time": (("--stop-time",), dict(type=float, default=None, metavar="T",
-                                         help="stop time in s (default: the scenario's)")),
+                                         help="stop time in s (default: the SSP's DefaultExperiment)")),
     "step": (("--step",), dict(type=float, default=None, metavar="H",
                                help="communication step in s (default: the SSD's, else 0.01)")),
     "out": (("--out",), dict(type=out_path, default=None, metavar="DIR",
-                             help="output folder (default: results/<scenario>, see the "
-                             "command's description)")),
+                             help="output folder (default: results/<name>, or results/<name>-2, "
+                             "-3, ... if that holds another run's results; docs/cli.md)")),
     "no-progress": (("--no-progress",), dict(action="store_true", help="no progress bar")),
     "output-interval": (("--output-interval",), dict(type=float, default=1.0, metavar="S",
                                                      help="recording interval in s "
                                                      "(default %(default)s)")),
 }
+
+
+def jobs_option(parser, default: int | None = 1) -> None:
+    """``--jobs N`` (alias ``--workers``, batch's older name), the same in every command that runs
+    in parallel: local worker processes; 1 runs in this process."""
+    shown = "one per core" if default is None else str(default)
+    parser.add_argument("--jobs", "--workers", type=int, default=default, metavar="N", dest="jobs",
+                        help=f"local worker processes (default {shown}; 1: in this process)")
 
 
 def shared(*names: str, **defaults) -> argparse.ArgumentParser:

@@ -224,11 +224,12 @@ def _variable_text(full: str, value: float, variables: dict, origin: str) -> str
 def plan_batch(ssp_path, seeds, out_dir, runner: str = "fmu", sweeps=(), ssv_table=None, ssv=(),
                sets=(), stop_time=None, output_interval_s: float = DEFAULT_OUTPUT_INTERVAL_S,
                psi_std: float = DEFAULT_PSI_STD_RAD, tilt_std: float = DEFAULT_TILT_STD_RAD,
-               keep_files=()) -> Plan:
+               keep_files=(), force: bool = False) -> Plan:
     """Check every option and build every run's task; raise InputError (nothing written).
 
     ``keep_files``: the master's output files an FMU run keeps in its folder (montecarlo keeps
-    ``result.csv``)."""
+    ``result.csv``). ``force``: a run folder holding a run with other settings is recomputed
+    (and replaced) instead of refused."""
     if runner not in RUNNERS:
         raise InputError(f"--runner {runner!r}: must be one of {', '.join(RUNNERS)}")
     seeds = [int(k) for k in seeds]
@@ -244,11 +245,11 @@ def plan_batch(ssp_path, seeds, out_dir, runner: str = "fmu", sweeps=(), ssv_tab
     with prepare_run(ssp_path, ssv=ssv, sets=sets, stop_time=stop_time,
                      output_interval_s=output_interval_s) as run:
         return _plan(run, seeds, out_dir, runner, sweeps, ssv_table, ssv, sets, output_interval_s,
-                     psi_std, tilt_std, keep_files)
+                     psi_std, tilt_std, keep_files, force)
 
 
 def _plan(prep, seeds, out_dir, runner, sweeps, ssv_table, ssv, sets, output_interval_s, psi_std,
-          tilt_std, keep_files) -> Plan:
+          tilt_std, keep_files, force=False) -> Plan:
     """The plan of a prepared run (``plan_batch``); every layer of parameters is the run's own,
     resolved once against its FMUs (units included), and a sweep point's are resolved the same way."""
     ssp_path, scenario, variables = prep.setup.ssp_path, prep.name, prep.variables
@@ -306,13 +307,14 @@ def _plan(prep, seeds, out_dir, runner, sweeps, ssv_table, ssv, sets, output_int
                             values=over, stop_time=stop_resolved, step_s=step_s)
             folder = plan.point_dir(point) / "runs" / f"seed_{seed}"
             run = Run(f"{point.name}/seed_{seed}" if point.name else f"seed_{seed}", task, folder, point, seed)
-            _check_existing(run)
+            _check_existing(run, force)
             plan.runs.append(run)
     return plan
 
 
-def _check_existing(run: Run) -> None:
-    """Mark a finished run done; a folder of another run is an error (never overwritten)."""
+def _check_existing(run: Run, force: bool = False) -> None:
+    """Mark a finished run done; a folder of another run is an error (never overwritten), or with
+    ``force`` a run to compute again (its folder is replaced when the new run is written)."""
     folder = run.folder
     if not folder.exists():
         return
@@ -322,14 +324,18 @@ def _check_existing(run: Run) -> None:
             stored = json.loads(task_path.read_text())
         except ValueError:
             stored = None
+        if stored is not None and _identity(stored) != _identity(run.task) and force:
+            return
         if stored is not None and _identity(stored) != _identity(run.task):
             diff = sorted(k for k in set(_identity(stored)) | set(_identity(run.task))
                           if _identity(stored).get(k) != _identity(run.task).get(k))
             raise InputError(f"{folder}: holds a run with other settings ({', '.join(diff)}); "
-                             "use another --out or delete it")
+                             "use another --out, or --force to replace it")
+    elif summary_path.is_file() and force:
+        return
     elif summary_path.is_file():
         raise InputError(f"{folder}: holds a run not written by sins-fmu batch (no {TASK_FILE}); "
-                         "use another --out")
+                         "use another --out, or --force to replace it")
     if summary_path.is_file() and task_path.is_file():
         try:
             s = json.loads(summary_path.read_text())
@@ -390,7 +396,7 @@ def batch(ssp_path, seeds, out_dir, runner: str = "fmu", sweeps=(), ssv_table=No
           scheduler: str | None = None, connect_timeout: float = DEFAULT_CONNECT_TIMEOUT_S,
           progress: bool = True, psi_std: float = DEFAULT_PSI_STD_RAD,
           tilt_std: float = DEFAULT_TILT_STD_RAD, client=None, in_process: bool = False,
-          keep_files=(), desc: str = "batch") -> dict:
+          keep_files=(), desc: str = "batch", force: bool = False) -> dict:
     """Plan (check everything), run the pending runs, aggregate; return the batch summary with
     ``computed`` (ids of the runs computed now), ``reused``, ``workers`` and ``wall_s``; each of
     its ``points`` also holds the point's Monte Carlo ``summary``.
@@ -403,12 +409,12 @@ def batch(ssp_path, seeds, out_dir, runner: str = "fmu", sweeps=(), ssv_table=No
     KeyboardInterrupt goes on to the caller."""
     wall0 = time.perf_counter()
     if workers is not None and int(workers) < 1:
-        raise InputError(f"--workers {workers}: must be >= 1")
+        raise InputError(f"--jobs {workers}: must be >= 1")
     if scheduler is not None and workers is not None:
-        raise InputError("--workers and --scheduler exclude each other (the cluster has its workers)")
+        raise InputError("--jobs and --scheduler exclude each other (the cluster has its workers)")
     plan = plan_batch(ssp_path, seeds, out_dir, runner=runner, sweeps=sweeps, ssv_table=ssv_table, ssv=ssv,
                       sets=sets, stop_time=stop_time, output_interval_s=output_interval_s, psi_std=psi_std,
-                      tilt_std=tilt_std, keep_files=keep_files)
+                      tilt_std=tilt_std, keep_files=keep_files, force=force)
     computed, n_workers = [], 0
     try:
         if plan.pending:

@@ -50,11 +50,12 @@ from ..exceptions import InputError, SimulationError
 from ..locations import default_root
 from ..runs import prepare_run
 from . import executor  # the machinery when a budget runs (the parser imports this module)
+from .defaults import BUDGET_SENSORS, BUDGET_TERMS
 from .direct import direct_inputs
 
-SENSORS = ("gyro", "accel")
+SENSORS = BUDGET_SENSORS
 #: error terms of one triad that the budget turns on, in table order
-TERMS = ("bias", "sf", "sf_asym", "nonlin", "mis", "N", "B", "K", "Q")
+TERMS = BUDGET_TERMS
 NOISE_TERMS = ("N", "B", "K", "Q")
 #: the errors tabulated (sins_core.errors.ERROR_KEYS without the altitude; psi_output_deg is the
 #: reported-heading difference, the paper's delta Psi)

@@ -24,7 +24,8 @@ __all__ = ["ERROR_KEYS", "DEFAULT_PSI_STD_RAD", "DEFAULT_TILT_STD_RAD", "aggrega
 
 def monte_carlo(ssp_path, seeds, out_dir, stop_time=None, ssv=(), sets=(), jobs: int = 1,
                 psi_std: float = DEFAULT_PSI_STD_RAD, tilt_std: float = DEFAULT_TILT_STD_RAD,
-                output_interval_s: float = 10.0, progress: bool = True, runner: str = "fmu") -> dict:
+                output_interval_s: float = 10.0, progress: bool = True, runner: str = "fmu",
+                force: bool = False) -> dict:
     """Run every seed; return (and write) the aggregate statistics (``mc_summary.json``).
 
     ``runner="fmu"`` co-simulates the SSP; ``"direct"`` runs the same computation without FMI
@@ -35,6 +36,6 @@ def monte_carlo(ssp_path, seeds, out_dir, stop_time=None, ssv=(), sets=(), jobs:
     s = batch.batch(ssp_path, seeds, out_dir, runner=runner, ssv=ssv, sets=sets, stop_time=stop_time,
                     output_interval_s=output_interval_s, workers=None if jobs <= 1 else jobs,
                     in_process=jobs <= 1, progress=progress, psi_std=psi_std, tilt_std=tilt_std,
-                    keep_files=("result.csv",), desc="monte carlo")
+                    keep_files=("result.csv",), desc="monte carlo", force=force)
     return s["points"][0]["summary"]
 
