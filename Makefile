@@ -24,14 +24,14 @@ run: build
 # no preload: the FMU binaries carry the fix of pythonfmu's exit-time heap corruption themselves
 # (sins_compat.pythonfmu_binary), so the tests run the way users' Python hosts do
 test: $(STAMP) host
-	$(VENV)/bin/ruff check src tests bench
+	$(VENV)/bin/ruff check src tests bench tools
 	$(PY) -m pytest -q
 
-# the fuzz harness (tests/fuzz/test_fuzz.py) with a large budget: FUZZ_EXAMPLES per property
-# (make test runs the same properties with 25 each), then the fixed cases of tests/fuzz/test_fuzz_cases*.py
+# the fuzz harness (tests/fuzz/) with a large budget: FUZZ_EXAMPLES per property (make test runs
+# the same properties with 25 each), the fixed cases and the signal family of record
 FUZZ_EXAMPLES ?= 2000
 fuzz: $(STAMP)
-	SINS_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(PY) -m pytest -q tests/fuzz/test_fuzz.py tests/fuzz/test_fuzz_cases.py tests/fuzz/test_fuzz_cases_mapping.py
+	SINS_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(PY) -m pytest -q tests/fuzz
 
 # the plain-C FMI host (strict modes for tests/hosts/test_strict_hosts.py) and the interpreter preload
 # library for FMUs without the C bootstrap (host/README.md); skipped without cc
