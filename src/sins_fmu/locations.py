@@ -4,8 +4,9 @@
   slave folders (``trajectory_fmu``, ``imu_fmu``, ``ins_fmu``) sit side by side: ``src/`` of a
   checkout, ``site-packages`` of an install. They are found through ``sins_core``'s location,
   without importing anything.
-- Shipped SSP sources (``*.ssd``, ``*.ssv``): ``ssp/`` of a checkout; installed, the same files as
-  the package data ``sins_fmu/ssp_files`` (``pyproject.toml`` maps ``ssp/`` there).
+- Shipped SSP sources (``*.ssd``, ``*.ssv``, the presets ``imu/*.ssv``): ``ssp/`` of a checkout;
+  installed, the same files as the package data ``sins_fmu/ssp_files`` (``pyproject.toml`` maps
+  ``ssp/`` there); the real records ``data/psins/`` likewise as ``sins_fmu/psins_data``.
 - Products (``fmus/``, ``ssp/``): by default the checkout's root, so ``sins-fmu build`` keeps
   writing the repository's ``fmus/`` and ``ssp/``; an installed kit writes into the current
   working directory (or ``--out DIR``).
@@ -18,6 +19,7 @@ from pathlib import Path
 
 _PACKAGE_DIR = Path(__file__).resolve().parent  # .../sins_fmu
 SSP_FILES = "ssp_files"  # the package-data folder of the shipped SSD/SSV sources, installed
+RECORD_FILES = "psins_data"  # the package-data folder of the real records data/psins/, installed
 
 
 def checkout_root() -> Path | None:
@@ -41,6 +43,13 @@ def shipped_ssp_dir() -> Path:
     """The shipped SSD/SSV sources: the checkout's ``ssp/`` or the installed package data."""
     root = checkout_root()
     return root / "ssp" if root is not None else _PACKAGE_DIR / SSP_FILES
+
+
+def shipped_records_dir() -> Path:
+    """The real records the docs replay (PSINS, with licence): the checkout's ``data/psins`` or the
+    installed package data."""
+    root = checkout_root()
+    return root / "data" / "psins" if root is not None else _PACKAGE_DIR / RECORD_FILES
 
 
 def default_root() -> Path:

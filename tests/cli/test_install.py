@@ -17,12 +17,15 @@ from repo_paths import ROOT
 
 
 def _sources(root: Path) -> set:
-    """Every file the wheel must hold: the Python and C sources under src/ and the shipped SSD/SSV."""
+    """Every file the wheel must hold: the Python and C sources under src/, the shipped SSD/SSV with
+    the presets, and the real records of data/psins."""
     src = {p.relative_to(root / "src").as_posix() for p in (root / "src").rglob("*")
            if p.suffix in (".py", ".c")
            and "__pycache__" not in p.parts and ".egg-info" not in p.as_posix()}
-    ssp = {f"sins_fmu/ssp_files/{p.name}" for p in (root / "ssp").glob("*.ss[dv]")}
-    return src | ssp
+    ssp = {f"sins_fmu/ssp_files/{p.relative_to(root / 'ssp').as_posix()}"
+           for p in [*(root / "ssp").glob("*.ss[dv]"), *(root / "ssp").glob("imu/*.ssv")]}
+    records = {f"sins_fmu/psins_data/{p.name}" for p in (root / "data" / "psins").iterdir() if p.is_file()}
+    return src | ssp | records
 
 
 @pytest.fixture(scope="module")
@@ -96,7 +99,15 @@ def test_installed_kit_builds_and_runs_from_empty_folders(wheel, tmp_path):
     assert shipped <= {p.name for p in (build_dir / "ssp").iterdir()}
     for name in ("loop", "pole_crossing", "playback"):
         assert (build_dir / "ssp" / f"{name}.ssp").is_file()
+    # the sensor presets and the real records the docs use, with their licence
+    presets = {p.name for p in (ROOT / "ssp" / "imu").glob("*.ssv")}
+    assert presets and presets == {p.name for p in (build_dir / "ssp" / "imu").glob("*.ssv")}
+    for name in ("lasergyro.imu", "transfer_align_fog_mems.mat", "LICENSE", "README.md"):
+        assert (build_dir / "data" / "psins" / name).read_bytes() == (ROOT / "data" / "psins" / name).read_bytes()
     assert not list(work.iterdir())                     # nothing written where it ran
+    shown = subprocess.run(sins + ["imu-spec", "show", str(build_dir / "ssp" / "imu" / "adis16405.ssv")], cwd=work,
+                           env=env, capture_output=True, text=True, timeout=600)
+    assert shown.returncode == 0 and "ARW" in shown.stdout, shown.stdout + shown.stderr
 
     r = subprocess.run(sins + ["run", str(build_dir / "ssp" / "loop.ssp"), "--ssv",
                                str(build_dir / "ssp" / "ideal_sensors.ssv"), "--stop-time", "5",

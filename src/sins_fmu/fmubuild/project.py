@@ -16,7 +16,7 @@ from sins_core import scenarios as scen_mod
 
 from ..exceptions import SspError
 from ..fileio import atomic_path
-from ..locations import default_root, shipped_ssp_dir
+from ..locations import default_root, shipped_records_dir, shipped_ssp_dir
 from ..ssp import (
     DEFAULT_STEP_S,
     build_ssp,
@@ -42,11 +42,30 @@ def _copy_shipped_sources(ssp_dir: Path, written: list) -> list:
         return []
     done = {Path(f).name for f in written}
     copied = []
-    for f in sorted(shipped.glob("*.ss[dv]")):
-        if f.name not in done:
-            with atomic_path(ssp_dir / f.name) as tmp:
+    # the sensor presets of ssp/imu/ too (sins-fmu imu-spec, docs/imu_spec.md)
+    for f in sorted([*shipped.glob("*.ss[dv]"), *shipped.glob("imu/*.ssv")]):
+        rel = f.relative_to(shipped)
+        if f.parent != shipped or f.name not in done:
+            (ssp_dir / rel).parent.mkdir(parents=True, exist_ok=True)
+            with atomic_path(ssp_dir / rel) as tmp:
                 shutil.copyfile(f, tmp)
-            copied.append(ssp_dir / f.name)
+            copied.append(ssp_dir / rel)
+    return copied
+
+
+def _copy_shipped_records(root: Path) -> list:
+    """The real records the docs replay (``data/psins/``, with their licence and provenance) into
+    ``root/data/psins`` unless ``root`` is the checkout, so that an installed kit runs them."""
+    shipped = shipped_records_dir()
+    dest = root / "data" / "psins"
+    if not shipped.is_dir() or dest.resolve() == shipped.resolve():
+        return []
+    dest.mkdir(parents=True, exist_ok=True)
+    copied = []
+    for f in sorted(p for p in shipped.iterdir() if p.is_file() and not p.name.startswith(("_", "."))):
+        with atomic_path(dest / f.name) as tmp:
+            shutil.copyfile(f, tmp)
+        copied.append(dest / f.name)
     return copied
 
 
@@ -63,7 +82,9 @@ def _build_fmus(root: Path, force: bool) -> dict[str, Path]:
 def build_all(root=None, force: bool = False, scenarios: Mapping | None = None,
               ideal_sensors: Mapping | None = None, stop_times: Mapping | None = None,
               step: float | None = None, fmus: Mapping | None = None) -> dict:
-    """(Re)build the FMUs, write ``ssp/*.ssv`` and ``ssp/system.ssd``, build ``ssp/*.ssp``.
+    """(Re)build the FMUs, write ``ssp/*.ssv`` and ``ssp/system.ssd``, build ``ssp/*.ssp``; outside
+    the checkout also the shipped parameter sets (``ssp/*.ssv``, the presets ``ssp/imu/*.ssv``) and
+    the real records ``data/psins/``.
 
     scenarios      default ``sins_core.scenarios.SCENARIOS`` ({name: {"C.p": value}})
     ideal_sensors  default ``sins_core.scenarios.IDEAL_SENSORS``
@@ -121,4 +142,5 @@ def build_all(root=None, force: bool = False, scenarios: Mapping | None = None,
                                          connections=playback_connections())
         fmus = {**fmus, PLAYBACK_COMPONENTS[0]: playback_fmu}
     sources += _copy_shipped_sources(ssp_dir, sources)
+    sources += _copy_shipped_records(root)
     return {"fmus": fmus, "sources": sources, "archives": archives}
