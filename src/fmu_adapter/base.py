@@ -123,8 +123,9 @@ class SpecSlave(FmuStateMixin, Fmi2Slave):
     CHECKED_OUTPUTS: bool = False
     #: FMU state (fmi2Get/SetFMUstate, fmi2(De)SerializeFMUstate): the instance attributes that hold
     #: the slave's *whole* internal state beyond the variable stores, e.g. ``("core",)``; they are
-    #: deep-copied (pickled when serialized) together with the stores in one go, so objects shared
-    #: between them stay shared. None (the default): not declared, canGetAndSetFMUstate="false".
+    #: deep-copied (serialized: fmu_adapter.state_codec) together with the stores in one go, so
+    #: objects shared between them stay shared. None (the default): not declared,
+    #: canGetAndSetFMUstate="false".
     STATE_ATTRS: Optional[tuple] = None
     #: the slave script (pythonfmu's entry module) that exposes this class, when the class itself
     #: lives in a model module of its own; names the class in FMU states (default: its module)
@@ -224,6 +225,7 @@ class SpecSlave(FmuStateMixin, Fmi2Slave):
         self._step_failed = ""  # latched on_step failure: internal state may be inconsistent
         self._inputs_suspect = True  # an input may be non-finite: do_step checks them (set_real's hint)
         self._in_hook = False   # inside on_initialize/on_step (not directly called by the wrapper)
+        self._note_build()      # the build id of serialized FMU states (fmu_adapter.state)
         # pythonfmu's variable objects reach the instance through a weak reference: with bound
         # methods they would form a reference cycle per variable, and a freed instance would
         # wait for the cyclic GC (in a C host: RSS grew by ~1 MB per 20 cycles of three FMUs)

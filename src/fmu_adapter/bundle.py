@@ -43,6 +43,9 @@ from sins_compat import pythonfmu_wrapper
 
 #: packages every sins-fmu FMU bundles (and checks); sins_fmu.fmubuild.build.PACKAGES names the same
 BUNDLED_PACKAGES = ("sins_core", "fmu_adapter", "sins_compat")
+#: in an FMU's resources folder: the GUID it was built with (written by sins_fmu.fmubuild.build,
+#: which names it sins_fmu.ssp.GUID_FILE); the build id of its serialized FMU states
+BUILD_ID_FILE = "fmu_guid.txt"
 
 _dir_cache: dict = {}  # directory -> [(relative path, sha256 of bytes)], computed once per process
 

@@ -1,17 +1,53 @@
 """The FMU state of a :class:`~fmu_adapter.base.SpecSlave` (fmi2Get/SetFMUstate and
 fmi2(De)SerializeFMUstate): the variable stores, the experiment/status fields and the slave's
-``STATE_ATTRS`` objects, saved whole; a mixin of SpecSlave."""
+``STATE_ATTRS`` objects, saved whole; a mixin of SpecSlave.
+
+In memory (fmi2GetFMUstate / fmi2SetFMUstate) a state is a deep copy. Serialized, it is the
+data-only format of :mod:`fmu_adapter.state_codec` (no pickle: the bytes of a state file may come
+from a stranger, and unpickling runs whatever code they name). Its header names the model (the
+class key), the build (the GUID of the FMU, ``resources/fmu_guid.txt``; empty outside a built FMU)
+and the bundled code (the bundle hash, :mod:`fmu_adapter.bundle`); all three must be this FMU's.
+The body must hold exactly the fields this class saves, the stores with this class's lengths and
+types, finite Reals where the state must be finite (parameters, outputs, locals; inputs may be
+anything: do_step checks them after a restore), finite times, and objects only of classes of
+:attr:`FmuStateMixin.STATE_CLASS_PACKAGES`; then the model's own
+:meth:`FmuStateMixin.check_restored_state` runs.
+
+A refused state never raises out of the class-level hook (pythonfmu's error path would drop
+references of an instance it cannot reach): ``_fmu_state_from_bytes`` returns a ``str`` naming the
+problem instead of a state, which the C bootstrap turns into fmi2Error with the message logged
+(with pythonfmu's own binary, the fallback build, fmi2SetFMUstate then refuses it: fmi2Fatal).
+"""
 
 from __future__ import annotations
 
 import copy
-import pickle
+import importlib
+import math
+import sys
+from pathlib import Path
 
 import numpy as np
 
+from . import bundle, state_codec
+from .state_codec import Absent as _Absent
+from .state_codec import StateFormatError
 
-class _Absent:
-    """Marks, in an FMU state, an attribute that did not exist yet (state taken before init)."""
+
+def _bundle_hash() -> str:
+    """Hash of the bundled packages this process actually runs (cached per folder by bundle)."""
+    mods = [sys.modules.get(n) or importlib.import_module(n) for n in bundle.BUNDLED_PACKAGES]
+    return bundle.bundle_hash(Path(m.__file__).parent for m in mods)
+
+
+def build_id_of(resources) -> str:
+    """The FMU build's GUID from its resources folder ("" outside a built FMU)."""
+    if not resources:
+        return ""
+    try:
+        return Path(resources, bundle.BUILD_ID_FILE).read_text(encoding="utf-8").strip()[:200]
+    except (OSError, UnicodeDecodeError, ValueError):
+        return ""
 
 
 class FmuStateMixin:
@@ -26,9 +62,23 @@ class FmuStateMixin:
     _BASE_STATE = ("r", "i", "b", "s", "start_time", "stop_time", "tolerance", "_initialized",
                    "_step_failed", "last_error")
     _STATE_MAGIC = "sins-fmu-state-1"
+    #: the packages whose classes may appear in a serialized state (a class of any other package is
+    #: not written, and is refused when read)
+    STATE_CLASS_PACKAGES: tuple = ("sins_core",)
+    #: the build this class was loaded from (its first instance's resources/fmu_guid.txt)
+    _state_build_id: str = ""
+
+    def _note_build(self) -> None:
+        """Called by SpecSlave.__init__: remember the build (GUID) this class runs from."""
+        cls = type(self)
+        if "_state_build_id" not in vars(cls):
+            cls._state_build_id = build_id_of(getattr(self, "resources", None))
 
     def _state_key(self) -> str:
-        cls = type(self)
+        return self._state_key_of(type(self))
+
+    @staticmethod
+    def _state_key_of(cls) -> str:
         return f"{cls.SLAVE_MODULE or cls.__module__}.{cls.__qualname__}"
 
     def _get_fmu_state(self):
@@ -38,16 +88,18 @@ class FmuStateMixin:
                                           "FMU state is not supported")
             names = self._BASE_STATE + tuple(self.STATE_ATTRS)
             values = copy.deepcopy({n: self.__dict__.get(n, _Absent) for n in names})
-            return {"magic": self._STATE_MAGIC, "class": self._state_key(), "values": values}
+            return {"magic": self._STATE_MAGIC, "class": self._state_key(),
+                    "build": type(self)._state_build_id, "values": values,
+                    "packages": tuple(self.STATE_CLASS_PACKAGES)}
         except Exception as e:
             self._to_wrapper(e, "fmi2GetFMUstate: ")
 
     def _set_fmu_state(self, state):
         try:
+            if isinstance(state, str):  # a refused serialized state (fallback binary only)
+                raise ValueError(state)
             if not (isinstance(state, dict) and state.get("magic") == self._STATE_MAGIC):
                 raise ValueError("not an FMU state of a sins-fmu slave")
-            if "error" in state:
-                raise ValueError(state["error"])
             if state.get("class") != self._state_key():
                 raise ValueError(f"FMU state of {state.get('class')!r} cannot be restored into "
                                  f"{self._state_key()!r}")
@@ -71,24 +123,106 @@ class FmuStateMixin:
             self._to_wrapper(e, "fmi2SetFMUstate: ")
 
     # The two class-level hooks never raise: pythonfmu's error path would drop references of an
-    # instance they cannot reach (see the module docstring), so a failure travels inside the
-    # returned state and fmi2SetFMUstate reports it.
-    @staticmethod
-    def _fmu_state_to_bytes(state) -> bytes:
+    # instance they cannot reach (see the module docstring). A state that cannot be encoded is
+    # written as an "error" state (kind 1), which the bootstrap reports at fmi2SerializeFMUstate
+    # and which deserializes to a refusal.
+    @classmethod
+    def _fmu_state_to_bytes(cls, state) -> bytes:
+        texts = ("", "", "")
         try:
-            return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+            texts = (str(state["class"]), str(state["build"]), _bundle_hash())
+            body = state_codec.encode(state["values"], state["packages"])
+            return state_codec.pack(state_codec.KIND_STATE, texts, body)
         except Exception as e:
-            return pickle.dumps({"magic": FmuStateMixin._STATE_MAGIC, "error":
-                                 f"the FMU state could not be serialized ({type(e).__name__}: {e})"})
+            why = f"the FMU state could not be serialized ({type(e).__name__}: {e})"
+            try:
+                return state_codec.pack(state_codec.KIND_ERROR, texts, why.encode("utf-8"))
+            except Exception:
+                return state_codec.pack(state_codec.KIND_ERROR, ("", "", ""), why.encode("utf-8"))
 
-    @staticmethod
-    def _fmu_state_from_bytes(data: bytes):
-        """Only for bytes written by _fmu_state_to_bytes of the same FMU (pickle: trusted data)."""
+    @classmethod
+    def _fmu_state_from_bytes(cls, data: bytes):
+        """The state of a serialized state of this class and build, else a str naming the
+        problem (module docstring)."""
         try:
-            state = pickle.loads(data)
-            if isinstance(state, dict) and state.get("magic") == FmuStateMixin._STATE_MAGIC:
-                return state
-            problem = "not a serialized sins-fmu FMU state"
-        except Exception as e:
-            problem = f"not a serialized sins-fmu FMU state ({type(e).__name__}: {e})"
-        return {"magic": FmuStateMixin._STATE_MAGIC, "error": f"fmi2DeSerializeFMUstate: {len(data)} bytes: {problem}"}
+            return cls._decode_state(data)
+        except (StateFormatError, ValueError) as e:
+            problem = str(e)
+        except Exception as e:  # a defect the checks missed: still a refusal, never an exception
+            problem = f"{type(e).__name__}: {e}"
+        return f"fmi2DeSerializeFMUstate: {cls.__name__}: {len(data)} bytes refused: {problem}"
+
+    @classmethod
+    def _decode_state(cls, data: bytes) -> dict:
+        kind, (key, build, bundle_hash), body = state_codec.unpack(data)
+        own_key = cls._state_key_of(cls)
+        if kind == state_codec.KIND_ERROR:
+            raise StateFormatError("the state could not be serialized when it was saved: "
+                                   + str(body, "utf-8", "replace")[:2000])
+        if key != own_key:
+            raise StateFormatError(f"FMU state of {key!r} cannot be restored into {own_key!r}")
+        if build != cls._state_build_id:
+            raise StateFormatError(f"FMU state of build {build or '(none: not a built FMU)'}, "
+                                   f"this FMU is build {cls._state_build_id or '(none: not a built FMU)'}")
+        own_hash = _bundle_hash()
+        if bundle_hash != own_hash:
+            raise StateFormatError(f"FMU state of bundled code {bundle_hash[:16]!r}, this FMU runs "
+                                   f"{own_hash[:16]!r}")
+        packages = tuple(cls.STATE_CLASS_PACKAGES)
+        values = state_codec.decode(body, packages, base=len(data) - len(body))
+        cls._check_values(values)
+        cls.check_restored_state(values)
+        return {"magic": cls._STATE_MAGIC, "class": own_key, "build": build, "values": values,
+                "packages": packages}
+
+    @classmethod
+    def check_restored_state(cls, values: dict) -> None:
+        """Hook for a model: raise ValueError naming the field if the saved fields ``values`` of a
+        deserialized state (already checked for format, stores and types) break an invariant of
+        the model that its compiled kernels rely on. The format cannot know them: a state written
+        on purpose, with a digest that fits, may hold well-typed values that no run produces (an
+        integrator step proposal of 0, a workspace of the wrong length). Default: no check."""
+
+    @classmethod
+    def _check_values(cls, values) -> None:
+        """The saved fields of this class, with the stores' lengths and types and finite values
+        where the state must be finite; StateFormatError naming the first field that is not."""
+        if cls.STATE_ATTRS is None:
+            raise StateFormatError(f"{cls.__name__} does not declare STATE_ATTRS: FMU state is not supported")
+        names = cls._BASE_STATE + tuple(cls.STATE_ATTRS)
+        if type(values) is not dict or list(values) != list(names):
+            got = sorted(values) if type(values) is dict else type(values).__name__
+            raise StateFormatError(f"the saved fields are {got}, expected {list(names)}")
+
+        def bad(name, what):
+            raise StateFormatError(f"field {name}: {what}")
+
+        r = values["r"]
+        if type(r) is not np.ndarray or r.dtype != np.float64 or r.shape != cls._R0.shape:
+            bad("r", f"expected {cls._R0.size} float64 Reals, got "
+                     f"{getattr(r, 'shape', type(r).__name__)} {getattr(r, 'dtype', '')}".rstrip())
+        reals = [v for v in cls.VARIABLES if v.type == "Real"]
+        for k in np.flatnonzero(~np.isfinite(r)):
+            if reals[k].causality != "input":
+                bad("r", f"{reals[k].causality} {reals[k].name} = {float(r[k])!r} (must be finite)")
+        for name, typ, n, ok in (("i", "Integer", len(cls._I0), lambda x: type(x) is int and -2**31 <= x < 2**31),
+                                 ("b", "Boolean", len(cls._B0), lambda x: type(x) is bool),
+                                 ("s", "String", len(cls._S0), lambda x: type(x) is str)):
+            v = values[name]
+            if type(v) is not list or len(v) != n:
+                bad(name, f"expected a list of {n} {typ}s")
+            wrong = [x for x in v if not ok(x)]
+            if wrong:
+                bad(name, f"{wrong[0]!r} is no {typ} value")
+        t0 = values["start_time"]
+        if type(t0) not in (int, float) or not math.isfinite(t0):
+            bad("start_time", f"{t0!r} (must be a finite number)")
+        for name in ("stop_time", "tolerance"):
+            v = values[name]
+            if v is not None and (type(v) not in (int, float) or not math.isfinite(v)):
+                bad(name, f"{v!r} (must be None or a finite number)")
+        if type(values["_initialized"]) is not bool:
+            bad("_initialized", "not a bool")
+        for name in ("_step_failed", "last_error"):
+            if type(values[name]) is not str:
+                bad(name, "not a str")

@@ -150,20 +150,19 @@ def test_state_taken_before_initialization_restores(real_fmus):
 
 
 def test_garbage_serialized_state_is_a_clear_error(real_fmus):
-    """Bytes that are no serialized state: deSerialize succeeds (pythonfmu's class-level hook must
-    not raise), setFMUstate refuses with a message naming the problem; the host survives."""
+    """Bytes that are no serialized state: fmi2DeSerializeFMUstate returns fmi2Error (not
+    fmi2Fatal) with a message naming the problem; the host survives and the instance steps on."""
     c = Component(real_fmus["Ins"], "garbage")
     try:
         c.initialize({})
-        state = c.fmu.deSerializeFMUstate(b"not a state")
         with fmulog.collecting() as log, pytest.raises(FMICallException) as e:
-            c.fmu.setFMUstate(state)
-        assert e.value.status == 4  # fmi2Fatal: pythonfmu cannot return fmi2Error
+            c.fmu.deSerializeFMUstate(b"not a state")
+        assert e.value.status == 3  # fmi2Error
         text = fmulog.format_messages(log)
-        assert "fmi2SetFMUstate" in text and "not a serialized sins-fmu FMU state" in text, text
-        c.fmu.freeFMUstate(state)
+        assert "fmi2DeSerializeFMUstate" in text and "shorter than the 24-byte header" in text, text
+        c.fmu.doStep(0.0, H)          # still usable
     finally:
-        c.fmu.freeInstance()
+        c.free()
 
 
 def test_state_of_another_fmu_is_refused(real_fmus):
@@ -171,12 +170,15 @@ def test_state_of_another_fmu_is_refused(real_fmus):
     try:
         a.initialize({})
         b.initialize({})
-        blob = a.fmu.serializeFMUstate(a.fmu.getFMUstate())
-        state = b.fmu.deSerializeFMUstate(blob)
-        with fmulog.collecting() as log, pytest.raises(FMICallException):
-            b.fmu.setFMUstate(state)
+        state = a.fmu.getFMUstate()
+        blob = a.fmu.serializeFMUstate(state)
+        a.fmu.freeFMUstate(state)
+        with fmulog.collecting() as log, pytest.raises(FMICallException) as e:
+            b.fmu.deSerializeFMUstate(blob)
+        assert e.value.status == 3  # fmi2Error
         text = fmulog.format_messages(log)
         assert "cannot be restored into" in text and "imu_slave.Imu" in text, text
+        b.fmu.doStep(0.0, H)
     finally:
         a.free()
-        b.fmu.freeInstance()
+        b.free()

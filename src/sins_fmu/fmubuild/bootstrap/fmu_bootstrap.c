@@ -31,9 +31,15 @@
  *  - live instances and FMU states are kept in registries: fmi2FreeInstance of a freed or unknown
  *    component does nothing, any other call with one returns fmi2Error (no logger of it can be
  *    trusted, so nothing is logged); an FMU state that this library did not hand out (or that was
- *    freed) is refused with fmi2Error instead of being Py_DECREF'd, and fmi2SerializeFMUstate
- *    checks the host's buffer size (pythonfmu copies as many bytes as the host says, reading past
- *    its own).
+ *    freed) is refused with fmi2Error instead of being Py_DECREF'd;
+ *  - fmi2DeSerializeFMUstate checks the fixed header of a serialized state (fmu_adapter.state:
+ *    magic, format version, header and body lengths that add up to exactly the bytes given) and
+ *    returns fmi2Error with a logged reason; the Python side checks the rest and, as its class-level
+ *    hook cannot raise (pythonfmu's error path would drop references it cannot restore), returns a
+ *    str naming the problem instead of a state, which is mapped to fmi2Error here; the instance
+ *    stays usable. fmi2SerializeFMUstate checks the host's buffer size (pythonfmu copies as many
+ *    bytes as the host says, reading past its own) and maps a state that could not be encoded
+ *    (kind 1 of the format) to fmi2Error.
  * The first fmi2Instantiate of each FMU library is
  * serialised by a lock of that library; two different FMUs instantiated at the same moment from
  * two threads of a host without Python could both try to start it (hosts instantiate in turn). The component this library returns wraps
@@ -679,6 +685,40 @@ FWD(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean*
 FWD(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind k, fmi2String* v), (x->inner, k, v))
 
 /* ---- FMU states ----------------------------------------------------------------------------- */
+/* the fixed header of a serialized state (fmu_adapter.state, all little-endian):
+ * magic[8] "SINSFMUS", u16 format version, u16 kind (0 a state, 1 a state that could not be
+ * encoded: the body is the reason), u32 header length (the body's offset), u64 body length */
+#define STATE_MAGIC "SINSFMUS"
+#define STATE_VERSION 1
+#define STATE_FIXED 24
+
+static unsigned long long le(const unsigned char* b, int n) {
+    unsigned long long v = 0;
+    for (int i = n - 1; i >= 0; i--) v = (v << 8) | b[i];
+    return v;
+}
+
+static int state_header_ok(const unsigned char* b, size_t n, char* why, size_t whysz) {
+    if (!b) { snprintf(why, whysz, "the serialized state is NULL"); return 0; }
+    if (n < STATE_FIXED) {
+        snprintf(why, whysz, "%zu bytes: shorter than the %d-byte header of a sins-fmu FMU state", n, STATE_FIXED);
+        return 0;
+    }
+    if (memcmp(b, STATE_MAGIC, 8)) { snprintf(why, whysz, "%zu bytes: not a sins-fmu FMU state (no " STATE_MAGIC " magic)", n); return 0; }
+    unsigned version = (unsigned)le(b + 8, 2), kind = (unsigned)le(b + 10, 2);
+    unsigned long long head = le(b + 12, 4), body = le(b + 16, 8);
+    if (version != STATE_VERSION) {
+        snprintf(why, whysz, "FMU state format version %u; this FMU reads version %d", version, STATE_VERSION);
+        return 0;
+    }
+    if (kind > 1) { snprintf(why, whysz, "FMU state of unknown kind %u", kind); return 0; }
+    if (head < STATE_FIXED || head > n || body != n - head) {
+        snprintf(why, whysz, "%zu bytes, but the header declares %llu + %llu (truncated, or trailing bytes)", n, head, body);
+        return 0;
+    }
+    return 1;
+}
+
 static int known_state(Instance* x, fmi2FMUstate s, const char* fn) {
     if (set_find(&live_states, s, 0)) return 1;
     host_logf(&x->host, x->name, fmi2Error, "%s: %s FMU state", fn,
@@ -741,20 +781,50 @@ EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byt
                   n, b ? "" : " (NULL)", need);
         return fmi2Error;
     }
-    return ((fmi2Status (*)(fmi2Component, fmi2FMUstate, fmi2Byte*, size_t))wrapped.fmi2SerializeFMUstate)(
+    st = ((fmi2Status (*)(fmi2Component, fmi2FMUstate, fmi2Byte*, size_t))wrapped.fmi2SerializeFMUstate)(
         x->inner, s, b, need);
+    if (st > fmi2Warning) return st;
+    const unsigned char* u = (const unsigned char*)b;
+    char why[512];
+    if (!state_header_ok(u, need, why, sizeof why)) {
+        host_logf(&x->host, x->name, fmi2Error, "fmi2SerializeFMUstate: the state was encoded wrongly: %s", why);
+        return fmi2Error;
+    }
+    if (le(u + 10, 2) == 1) {   /* the state could not be encoded: the body says why */
+        size_t head = (size_t)le(u + 12, 4), m = need - head;
+        host_logf(&x->host, x->name, fmi2Error, "fmi2SerializeFMUstate: %.*s", (int)(m < 4000 ? m : 4000), b + head);
+        return fmi2Error;
+    }
+    return st;
 }
 
 EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* s) {
     LIVE(c)
-    if (!s || !b) {
-        host_log(&x->host, x->name, fmi2Error, NULL, "fmi2DeSerializeFMUstate: NULL bytes or FMUstate pointer");
+    char why[4096];
+    if (!s) { host_log(&x->host, x->name, fmi2Error, NULL, "fmi2DeSerializeFMUstate: NULL FMUstate pointer"); return fmi2Error; }
+    if (!state_header_ok((const unsigned char*)b, n, why, sizeof why)) {
+        host_logf(&x->host, x->name, fmi2Error, "fmi2DeSerializeFMUstate: %s", why);
         return fmi2Error;
     }
     fmi2FMUstate got = NULL;
     fmi2Status st = ((fmi2Status (*)(fmi2Component, const fmi2Byte*, size_t, fmi2FMUstate*))wrapped.fmi2DeSerializeFMUstate)(
         x->inner, b, n, &got);
-    if (st > fmi2Warning || !got) return st > fmi2Warning ? st : fmi2Error;
+    if (st > fmi2Warning) return st;
+    if (!got) { host_log(&x->host, x->name, fmi2Error, NULL, "fmi2DeSerializeFMUstate: no state returned"); return fmi2Error; }
+    /* a refusal of the Python side is a str naming the problem (fmu_adapter.state) */
+    PyGILState_STATE g = py.GILEnsure();
+    PyObject* o = (PyObject*)got;
+    int refused = PyUnicode_Check(o);
+    if (refused) {
+        const char* text = py.UnicodeAsUTF8(o);
+        snprintf(why, sizeof why, "%s", text ? text : "the state was refused");
+        py.DecRef(o);
+    }
+    py.GILRelease(g);
+    if (refused) {
+        host_log(&x->host, x->name, fmi2Error, NULL, why);
+        return fmi2Error;
+    }
     if (!set_add(&live_states, got)) {
         host_log(&x->host, x->name, fmi2Error, NULL, "fmi2DeSerializeFMUstate: out of memory");
         ((fmi2Status (*)(fmi2Component, fmi2FMUstate*))wrapped.fmi2FreeFMUstate)(x->inner, &got);
