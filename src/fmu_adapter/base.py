@@ -117,6 +117,15 @@ class SpecSlave(FmuStateMixin, Fmi2Slave):
     #: False: a failed step returns fmi2Discard (instance stays usable; fmpy.simulate_fmu then
     #: silently ends the run early!). True: fmi2Fatal, which every master reports as a failure.
     STEP_ERRORS_FATAL: bool = False
+    #: the communication steps do_step accepts (refused before anything is computed, with
+    #: fmi2Discard and one logged line, the instance unchanged): a finite current time t; a finite
+    #: h > 0 (FMI 2.0) that advances t (t + h != t) and is at most MAX_STEP_S; and, for a model
+    #: with a Real parameter named SUBSTEP_PARAMETER (the Ins's max_step_s, its integrator's
+    #: largest step), at most MAX_SUBSTEPS of those steps (~1.6 us each: a doStep then returns
+    #: within seconds; a 1e12 s step of the Ins would never return)
+    MAX_STEP_S: float = 1.0e5
+    SUBSTEP_PARAMETER: Optional[str] = "max_step_s"
+    MAX_SUBSTEPS: float = 1.0e6
     #: True: on_step vouches for its outputs -- it returns True after writing only finite values,
     #: or raises before writing any (its kernels check them where that is cheap) -- so do_step
     #: neither backs up nor scans the outputs. False: do_step checks them after every step.
@@ -226,6 +235,7 @@ class SpecSlave(FmuStateMixin, Fmi2Slave):
         self._inputs_suspect = True  # an input may be non-finite: do_step checks them (set_real's hint)
         self._in_hook = False   # inside on_initialize/on_step (not directly called by the wrapper)
         self._note_build()      # the build id of serialized FMU states (fmu_adapter.state)
+        self._max_h = cls.MAX_STEP_S   # the largest step accepted (_step_limit, after initialization)
         # pythonfmu's variable objects reach the instance through a weak reference: with bound
         # methods they would form a reference cycle per variable, and a freed instance would
         # wait for the cyclic GC (in a C host: RSS grew by ~1 MB per 20 cycles of three FMUs)
@@ -317,11 +327,41 @@ class SpecSlave(FmuStateMixin, Fmi2Slave):
             self._to_wrapper(e, "exitInitializationMode: ")
         self._initialized = True
         self._set_memo = (None,)  # what may be set has changed
+        self._max_h = self._step_limit()
+
+    def _step_limit(self) -> float:
+        """The largest communication step do_step accepts (see MAX_STEP_S)."""
+        limit = float(self.MAX_STEP_S)
+        name = self.SUBSTEP_PARAMETER
+        if name and name in self.IDX and self._SPEC[name].causality == "parameter":
+            h_int = self.value(name)
+            if math.isfinite(h_int) and h_int > 0.0:
+                limit = min(limit, self.MAX_SUBSTEPS * h_int)
+        return limit
+
+    def _step_arguments_refused(self, t, h) -> str:
+        """Why doStep(t, h) is refused before anything is computed (the checks of do_step)."""
+        where = f"doStep(t = {t!r} s, h = {h!r} s) refused: "
+        if not math.isfinite(t):
+            return where + "the current time t must be finite"
+        if not (math.isfinite(h) and h > 0.0):
+            return where + "the step h must be finite and > 0"
+        if not math.isfinite(t + h) or t + h == t:
+            return where + "t + h must be finite and later than t (h is below the resolution of t)"
+        limit = self._max_h
+        if limit < self.MAX_STEP_S:
+            name = self.SUBSTEP_PARAMETER
+            return (where + f"h exceeds the largest step of this FMU, {limit!r} s: at most "
+                    f"{self.MAX_SUBSTEPS:g} internal steps of {name} = {self.value(name)!r} s per doStep")
+        return where + f"h exceeds the largest step of this FMU, MAX_STEP_S = {limit!r} s"
 
     def do_step(self, current_time, step_size):
         # the per-step path: two flags, on_step, and the output check unless on_step vouches for
         # its outputs (returns True, see on_step); everything else only when something is wrong
         try:
+            if not (0.0 < step_size <= self._max_h and -math.inf < current_time < math.inf) or \
+                    current_time + step_size == current_time:   # NaN fails every comparison
+                return self._step_error(self._step_arguments_refused(current_time, step_size))
             if self._step_failed or self._inputs_suspect:
                 refused = self._refusal(current_time)
                 if refused:  # nothing was computed: the master may fix the input and retry

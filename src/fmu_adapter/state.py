@@ -117,6 +117,7 @@ class FmuStateMixin:
                     self.__dict__[n] = v
             self._inputs_suspect = True
             self._set_memo = (None,)  # _initialized may have changed
+            self._max_h = self._step_limit() if self._initialized else self.MAX_STEP_S
             if self._initialized:
                 self.on_restore()
         except Exception as e:
