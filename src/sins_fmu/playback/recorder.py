@@ -17,8 +17,11 @@
 ``playback_run(...)``  ``sins-fmu run`` of a system with an ImuPlayback component: the stop time
                        defaults to the end of the record, and where the record carries truth the
                        ``err_*`` columns, summary errors and error plots are added as for the
-                       scenarios (computed by ``sins_core.errors`` after the run); otherwise a
-                       navigation plot.
+                       scenarios (computed by ``sins_core.errors`` after the run); where it
+                       carries a reference trajectory (the FOG reference of a PSINS ``.mat``)
+                       the same error figures against it (figures only: result.csv and the
+                       summary keep no reference errors); otherwise a navigation plot
+                       (sins_fmu.playback.figures).
 """
 
 from __future__ import annotations
@@ -36,22 +39,19 @@ from typing import Iterable
 import numpy as np
 
 from sins_core import earth, errors, records
-from sins_core.earth import EARTH_RADIUS_M
 from sins_core.record_guard import parse_number
 
 from .. import navigation
-from .. import plots as plots_mod
 from ..cosim import fmulog, master
 from ..cosim.fmi import FmuCallFailed, fmu_error_message
 from ..cosim.results import load_result, write_json
 from ..cosim.setup import prepare
 from ..exceptions import InputError, SimulationError
-from ..fileio import atomic_path, atomic_write_text, staging_dir
-from ..plots import pyplot
+from ..fileio import atomic_write_text, staging_dir
 from ..ssp import parameters as params_mod
 from ..ssp import write_ssv
 from ..tempdirs import owned_tempdir, remove_tempdir
-from . import initial
+from . import figures, initial
 
 PLAYBACK = "ImuPlayback"
 IMU, TRUTH, INS = "Imu", "Trajectory", "Ins"
@@ -416,43 +416,6 @@ def add_truth_errors(out_dir, rs, raw_columns, time_offset, events=(), title="")
     return {"final": final, "max_abs": max_abs}
 
 
-def plot_navigation(result, path, title=""):
-    """Latitude/longitude track, velocities and attitude of a playback run without truth."""
-    plt = pyplot()
-    t = np.asarray(result["time"], float)
-    g = lambda n: np.asarray(result[f"{INS}.{n}"], float)  # noqa: E731
-    R = EARTH_RADIUS_M
-    lat, lon = g("lat_rad"), g("lon_rad")
-    north = (lat - lat[0]) * R
-    east = (lon - lon[0]) * R * np.cos(lat[0])
-    fig, ax = plt.subplots(2, 2, figsize=(12, 8))
-    ax[0, 0].plot(east, north)
-    ax[0, 0].set_xlabel("east (m)")
-    ax[0, 0].set_ylabel("north (m)")
-    ax[0, 0].set_title("track from the start")
-    ax[0, 0].axis("equal")
-    for n, lab in (("v_north_mps", "north"), ("v_east_mps", "east"), ("v_up_mps", "up")):
-        ax[0, 1].plot(t, g(n), label=lab)
-    ax[0, 1].set_ylabel("velocity (m/s)")
-    ax[0, 1].legend()
-    ax[1, 0].plot(t, np.degrees(g("psi_rad")))
-    ax[1, 0].set_ylabel("heading psi (deg, ccw from north)")
-    ax[1, 1].plot(t, np.degrees(g("theta_rad")), label="pitch")
-    ax[1, 1].plot(t, np.degrees(g("gamma_rad")), label="roll")
-    ax[1, 1].set_ylabel("deg")
-    ax[1, 1].legend()
-    for a in (ax[0, 1], ax[1, 0], ax[1, 1]):
-        a.set_xlabel("time (s)")
-        a.grid(True, alpha=0.3)
-    ax[0, 0].grid(True, alpha=0.3)
-    fig.suptitle(f"Playback navigation{': ' + title if title else ''}")
-    fig.tight_layout()
-    with atomic_path(path, suffix=".png") as tmp:  # --out never holds a half-written figure
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return Path(path)
-
-
 def playback_run(ssp_path, vals, ssv=(), sets=(), stop_time=None, out_dir=None,
                  output_interval_s=1.0, step_s=None, progress=True, plots=True) -> dict:
     """``master.run`` for a playback system, then truth errors / plots (module docstring)."""
@@ -519,10 +482,5 @@ def _playback_navigation(ssp_path, vals, rs, raw, ssv, sets, stop_time, out_dir,
         summary["final"], summary["max_abs"] = errs["final"], errs["max_abs"]
     write_json(out / "summary.json", summary)
     if plots:
-        res = load_result(out / "result.csv")
-        if errs is not None:
-            plots_mod.plot_all(res, summary["events"], out, title=summary["scenario"])
-        else:
-            plot_navigation(res, out / "navigation.png", title=f"{summary['scenario']} "
-                            f"({Path(rs.rec.source).name})")
+        figures.playback_plots(out, summary, rs, vals, offset, errs is not None)
     return summary
