@@ -193,99 +193,134 @@ def prepare(ssp_path, ssv: Iterable = (), sets: Iterable[str] = (), stop_time=No
     workdir = extract_ssp(ssp_path)
     try:
         structure = read_system_structure(workdir / SSD_FILE)
-        comps = {}
-        for index, (name, comp) in enumerate(structure.components.items()):
-            fmu_path = workdir / comp.source
-            # the folder is named by its index, never by the SSP's text
-            unzipdir = workdir / "_fmus" / str(index)
-            extract_zip_safely(fmu_path, unzipdir, root=workdir)
-
-            try:
-                md = read_model_description(str(fmu_path), validate=False)
-            except Exception as e:
-                raise SspError(f"{ssp_path}: {comp.source}: cannot read the model "
-                               f"description ({e})") from None
-            if md.fmiVersion != "2.0" or md.coSimulation is None:
-                raise SspError(f"{ssp_path}: {comp.source} is not an FMI 2.0 co-simulation FMU")
-            built = unzipdir / "resources" / GUID_FILE
-            built_guid = built.read_text().strip() if built.is_file() else md.guid
-            if built_guid != md.guid:
-                raise SspError(f"{ssp_path}: {comp.source}: modelDescription.xml has guid {md.guid} but "
-                               f"the FMU's binary and resources were built for {built_guid} "
-                               f"(resources/{GUID_FILE}): a model description from another build")
-            variables = {v.name: v for v in md.modelVariables}
-            for con in comp.connectors:
-                var = variables.get(con.name)
-                where = f"{ssp_path}: connector {name}.{con.name}"
-                if var is None:
-                    raise SspError(f"{where}: the FMU has no such variable")
-                kind_ok = (con.kind == var.causality or
-                           (con.kind == "parameter" and var.causality in ("parameter", "input")))
-                if not kind_ok:
-                    raise SspError(f"{where}: kind {con.kind} but the variable is {var.causality}")
-                if con.type is not None and con.type != variable_type(var):
-                    raise SspError(f"{where}: type {con.type} but the variable is "
-                                   f"{variable_type(var)}")
-            comps[name] = ComponentInfo(name, fmu_path, unzipdir, md, variables)
-        variables = {n: c.variables for n, c in comps.items()}
-        check_connections(structure.connections, variables, what=str(ssp_path))
-        for c in structure.connections:
-            if variable_type(variables[c.start_element][c.start_connector]) not in CTYPES:
-                raise SspError(f"{ssp_path}: connection of a "
-                               f"{variable_type(variables[c.start_element][c.start_connector])} "
-                               f"variable ({c.start_element}.{c.start_connector}) is not supported")
-
-        fmu_units = {n: c.md.unitDefinitions for n, c in comps.items()}  # SSV units -> variable units
-        assignments = params_mod.from_bindings(structure, variables, str(ssp_path), fmu_units)
-        for f in ssv:
-            if not Path(f).is_file():
-                raise InputError(f"--ssv {f}: no such file")
-            assignments += params_mod.from_ssv_file(f, variables, fmu_units)
-        assignments += params_mod.from_sets(sets, variables)
-        assignments = _archive_files(ssp_path, workdir, assignments)
-
-        if step_s is not None:
-            h, step_what = _positive(step_s, "--step"), "--step"
-        elif structure.step_size is not None:  # 0 is refused, not taken as "unset"
-            step_what = f"{ssp_path}: baseStepSize"
-            h = _positive(structure.step_size, step_what)
-        else:
-            h, step_what = DEFAULT_STEP_S, "the default step"
-        if stop_time is None and structure.stop_time is None and not require_stop:
-            stop_time = float(structure.start_time or 0.0) + h
-        if stop_time is None:
-            if structure.stop_time is None:
-                raise InputError(f"{ssp_path}: no stop time (give --stop-time; the SSD has no "
-                                 "DefaultExperiment stopTime)")
-            stop = float(structure.stop_time)
-            stop_what = f"{ssp_path}: DefaultExperiment stopTime"
-        else:
-            stop = _positive(stop_time, "--stop-time")
-            stop_what = "--stop-time"
-        t0 = float(structure.start_time or 0.0)
-        if not stop > t0:
-            raise InputError(f"{stop_what} = {stop!r}: must be after the start time {t0!r}")
-        n_steps = step_count(t0, stop, h, stop_what, step_what)
-        interval = _positive(output_interval_s, "--output-interval")
-        every = _whole(interval / h)
-        if every is None:
-            raise InputError(f"--output-interval = {interval!r}: not a whole number of steps "
-                             f"of {h!r} s")
-
+        comps = {name: _component(ssp_path, workdir, index, name, comp)
+                 for index, (name, comp) in enumerate(structure.components.items())}
+        _check_system_connections(ssp_path, structure.connections, comps)
+        assignments = _assignments(ssp_path, workdir, structure, comps, ssv, sets)
+        t0, h, n_steps, every, interval = _time_grid(ssp_path, structure, stop_time, step_s,
+                                                      output_interval_s, require_stop)
         order = dependency_order(list(comps), structure.connections)
         comps = {n: comps[n] for n in order}
-        rec = _default_record(comps, record_components)
-        for full in record or ():
-            c, dot, v = str(full).partition(".")
-            if c not in comps or v not in comps[c].variables:
-                raise InputError(f"record {full}: no such variable")
-            if variable_type(comps[c].variables[v]) not in CTYPES:
-                raise InputError(f"record {full}: only Real/Integer/Boolean can be recorded")
-            if (c, v) not in rec:
-                rec.append((c, v))
+        rec = _recorded(comps, record, record_components)
         scenario = structure.name or ssp_path.stem
         return Setup(ssp_path, workdir, scenario, structure, comps, assignments, t0,
                      t0 + n_steps * h, h, n_steps, every, rec, interval)
     except BaseException:
         shutil.rmtree(workdir, ignore_errors=True)
         raise
+
+
+def _component(ssp_path: Path, workdir: Path, index: int, name: str, comp) -> ComponentInfo:
+    """Extract component ``name`` (the ``index``-th of the SSD) and check its FMU and connectors."""
+    fmu_path = workdir / comp.source
+    # the folder is named by its index, never by the SSP's text
+    unzipdir = workdir / "_fmus" / str(index)
+    extract_zip_safely(fmu_path, unzipdir, root=workdir)
+    md = _model_description(ssp_path, comp.source, fmu_path, unzipdir)
+    variables = {v.name: v for v in md.modelVariables}
+    for con in comp.connectors:
+        var = variables.get(con.name)
+        where = f"{ssp_path}: connector {name}.{con.name}"
+        if var is None:
+            raise SspError(f"{where}: the FMU has no such variable")
+        kind_ok = (con.kind == var.causality or
+                   (con.kind == "parameter" and var.causality in ("parameter", "input")))
+        if not kind_ok:
+            raise SspError(f"{where}: kind {con.kind} but the variable is {var.causality}")
+        if con.type is not None and con.type != variable_type(var):
+            raise SspError(f"{where}: type {con.type} but the variable is "
+                           f"{variable_type(var)}")
+    return ComponentInfo(name, fmu_path, unzipdir, md, variables)
+
+
+def _model_description(ssp_path: Path, source: str, fmu_path: Path, unzipdir: Path):
+    """The FMU's model description: FMI 2.0 co-simulation, of the build of its binary and resources."""
+    try:
+        md = read_model_description(str(fmu_path), validate=False)
+    except Exception as e:
+        raise SspError(f"{ssp_path}: {source}: cannot read the model "
+                       f"description ({e})") from None
+    if md.fmiVersion != "2.0" or md.coSimulation is None:
+        raise SspError(f"{ssp_path}: {source} is not an FMI 2.0 co-simulation FMU")
+    built = unzipdir / "resources" / GUID_FILE
+    built_guid = built.read_text().strip() if built.is_file() else md.guid
+    if built_guid != md.guid:
+        raise SspError(f"{ssp_path}: {source}: modelDescription.xml has guid {md.guid} but "
+                       f"the FMU's binary and resources were built for {built_guid} "
+                       f"(resources/{GUID_FILE}): a model description from another build")
+    return md
+
+
+def _check_system_connections(ssp_path: Path, connections, comps: dict) -> None:
+    """Every connection joins existing variables of matching kinds and types, of a type the
+    master copies (Real, Integer, Boolean)."""
+    variables = {n: c.variables for n, c in comps.items()}
+    check_connections(connections, variables, what=str(ssp_path))
+    for c in connections:
+        if variable_type(variables[c.start_element][c.start_connector]) not in CTYPES:
+            raise SspError(f"{ssp_path}: connection of a "
+                           f"{variable_type(variables[c.start_element][c.start_connector])} "
+                           f"variable ({c.start_element}.{c.start_connector}) is not supported")
+
+
+def _assignments(ssp_path: Path, workdir: Path, structure, comps: dict, ssv: Iterable,
+                 sets: Iterable[str]) -> list:
+    """The parameter assignments in application order: the SSD's bindings, each ``--ssv`` file,
+    the ``--set`` options; path parameters given their archive members (``_archive_files``)."""
+    variables = {n: c.variables for n, c in comps.items()}
+    fmu_units = {n: c.md.unitDefinitions for n, c in comps.items()}  # SSV units -> variable units
+    assignments = params_mod.from_bindings(structure, variables, str(ssp_path), fmu_units)
+    for f in ssv:
+        if not Path(f).is_file():
+            raise InputError(f"--ssv {f}: no such file")
+        assignments += params_mod.from_ssv_file(f, variables, fmu_units)
+    assignments += params_mod.from_sets(sets, variables)
+    return _archive_files(ssp_path, workdir, assignments)
+
+
+def _time_grid(ssp_path: Path, structure, stop_time, step_s, output_interval_s,
+               require_stop: bool) -> tuple[float, float, int, int, float]:
+    """``(t0, step, steps, steps between recorded rows, output interval)`` from the options and
+    the SSD's DefaultExperiment (the options first)."""
+    if step_s is not None:
+        h, step_what = _positive(step_s, "--step"), "--step"
+    elif structure.step_size is not None:  # 0 is refused, not taken as "unset"
+        step_what = f"{ssp_path}: baseStepSize"
+        h = _positive(structure.step_size, step_what)
+    else:
+        h, step_what = DEFAULT_STEP_S, "the default step"
+    if stop_time is None and structure.stop_time is None and not require_stop:
+        stop_time = float(structure.start_time or 0.0) + h
+    if stop_time is None:
+        if structure.stop_time is None:
+            raise InputError(f"{ssp_path}: no stop time (give --stop-time; the SSD has no "
+                             "DefaultExperiment stopTime)")
+        stop = float(structure.stop_time)
+        stop_what = f"{ssp_path}: DefaultExperiment stopTime"
+    else:
+        stop = _positive(stop_time, "--stop-time")
+        stop_what = "--stop-time"
+    t0 = float(structure.start_time or 0.0)
+    if not stop > t0:
+        raise InputError(f"{stop_what} = {stop!r}: must be after the start time {t0!r}")
+    n_steps = step_count(t0, stop, h, stop_what, step_what)
+    interval = _positive(output_interval_s, "--output-interval")
+    every = _whole(interval / h)
+    if every is None:
+        raise InputError(f"--output-interval = {interval!r}: not a whole number of steps "
+                         f"of {h!r} s")
+    return t0, h, n_steps, every, interval
+
+
+def _recorded(comps: dict, record: Iterable[str] | None, record_components: Sequence[str]) -> list:
+    """The recorded ``(component, variable)``: the default (``_default_record``), then ``record``."""
+    rec = _default_record(comps, record_components)
+    for full in record or ():
+        c, dot, v = str(full).partition(".")
+        if c not in comps or v not in comps[c].variables:
+            raise InputError(f"record {full}: no such variable")
+        if variable_type(comps[c].variables[v]) not in CTYPES:
+            raise InputError(f"record {full}: only Real/Integer/Boolean can be recorded")
+        if (c, v) not in rec:
+            rec.append((c, v))
+    return rec
