@@ -134,14 +134,7 @@ def make_ssd(name: str, fmus: Mapping[str, object], connections: Iterable[Connec
     if default_system:  # only the default system's components (not e.g. an ImuPlayback FMU)
         used = {e for c in connections for e in (c.start_element, c.end_element)}
         fmus = {c: f for c, f in fmus.items() if c in used or c in bindings or c in bound_parameters}
-    for comp in fmus:
-        check_identifier(f"SSD {name!r}: component", comp)
-    mds = {c: (read_md(f) if isinstance(f, (str, os.PathLike)) else f) for c, f in fmus.items()}
-    variables = {c: model_variables(md) for c, md in mds.items()}
-    check_connections(connections, variables, what=f"SSD {name!r}")
-    for comp in list(bindings) + list(bound_parameters):
-        if comp not in variables:
-            raise SspError(f"SSD {name!r}: binding for unknown component {comp!r}")
+    mds, variables = _ssd_models(name, fmus, connections, list(bindings) + list(bound_parameters))
 
     root = etree.Element(qname("ssd", "SystemStructureDescription"),
                          nsmap={"ssd": NS["ssd"], "ssc": NS["ssc"], "ssv": NS["ssv"]})
@@ -152,39 +145,11 @@ def make_ssd(name: str, fmus: Mapping[str, object], connections: Iterable[Connec
     elements = etree.SubElement(system, qname("ssd", "Elements"))
     units = []
     for comp, md in mds.items():
-        vars_ = variables[comp]
-        needed = set()
-        for c in connections:
-            if c.start_element == comp:
-                needed.add(c.start_connector)
-            if c.end_element == comp:
-                needed.add(c.end_connector)
-        for pname in bound_parameters.get(comp, []):
-            var = vars_.get(pname)
-            if var is None:
-                raise SspError(f"SSD {name!r}: {comp} has no variable {pname!r}")
-            if var.causality not in SETTABLE_CAUSALITIES:
-                raise SspError(f"SSD {name!r}: {comp}.{pname} is {var.causality}, not a parameter")
-            needed.add(pname)
+        needed = _needed_connectors(name, comp, variables[comp], connections, bound_parameters.get(comp, []))
         el = etree.SubElement(elements, qname("ssd", "Component"), name=comp,
                               type=FMU_MIME, source=f"resources/{comp}.fmu")
         if needed:
-            cons = etree.SubElement(el, qname("ssd", "Connectors"))
-            # inputs, outputs, parameters, each in model description order
-            order = {"input": 0, "output": 1, "parameter": 2}
-            chosen = [v for v in md.modelVariables if v.name in needed]
-            chosen.sort(key=lambda v: order.get(v.causality, 3))
-            for v in chosen:
-                kind = v.causality if v.causality in ("input", "output") else "parameter"
-                ce = etree.SubElement(cons, qname("ssd", "Connector"), name=v.name, kind=kind)
-                t = variable_type(v)
-                if t not in TYPES:
-                    raise SspError(f"SSD {name!r}: {comp}.{v.name}: type {t} not supported")
-                te = etree.SubElement(ce, qname("ssc", t))
-                unit = variable_unit(v) if t == "Real" else None
-                if unit:
-                    te.set("unit", unit)
-                    units.append(unit)
+            units += _ssd_connectors(el, name, comp, md, needed)
         if bindings.get(comp):
             pbs = etree.SubElement(el, qname("ssd", "ParameterBindings"))
             for src in bindings[comp]:
@@ -204,7 +169,71 @@ def make_ssd(name: str, fmus: Mapping[str, object], connections: Iterable[Connec
     u = units_element(qname("ssd", "Units"), units, mds.values())
     if u is not None:
         root.append(u)
+    _default_experiment(root, name, start_time, stop_time, step_size)
+    validate_tree(root, "ssd", f"SSD {name!r}")
+    return root
 
+
+def _ssd_models(name: str, fmus: Mapping[str, object], connections: list[Connection],
+                bound: list[str]) -> tuple[dict, dict]:
+    """The model descriptions and variables of the SSD's components, after checking their names,
+    the connections and that every bound component (``bound``) is one of them."""
+    for comp in fmus:
+        check_identifier(f"SSD {name!r}: component", comp)
+    mds = {c: (read_md(f) if isinstance(f, (str, os.PathLike)) else f) for c, f in fmus.items()}
+    variables = {c: model_variables(md) for c, md in mds.items()}
+    check_connections(connections, variables, what=f"SSD {name!r}")
+    for comp in bound:
+        if comp not in variables:
+            raise SspError(f"SSD {name!r}: binding for unknown component {comp!r}")
+    return mds, variables
+
+
+def _needed_connectors(name: str, comp: str, vars_: Mapping, connections: list[Connection],
+                       bound_parameters: list[str]) -> set:
+    """The variables of ``comp`` that need a connector: its connected ones and its bound
+    parameters (each checked to be a settable variable)."""
+    needed = set()
+    for c in connections:
+        if c.start_element == comp:
+            needed.add(c.start_connector)
+        if c.end_element == comp:
+            needed.add(c.end_connector)
+    for pname in bound_parameters:
+        var = vars_.get(pname)
+        if var is None:
+            raise SspError(f"SSD {name!r}: {comp} has no variable {pname!r}")
+        if var.causality not in SETTABLE_CAUSALITIES:
+            raise SspError(f"SSD {name!r}: {comp}.{pname} is {var.causality}, not a parameter")
+        needed.add(pname)
+    return needed
+
+
+def _ssd_connectors(el: etree._Element, name: str, comp: str, md, needed: set) -> list[str]:
+    """``ssd:Connectors`` of the component element ``el``, typed; returns the units they use."""
+    units = []
+    cons = etree.SubElement(el, qname("ssd", "Connectors"))
+    # inputs, outputs, parameters, each in model description order
+    order = {"input": 0, "output": 1, "parameter": 2}
+    chosen = [v for v in md.modelVariables if v.name in needed]
+    chosen.sort(key=lambda v: order.get(v.causality, 3))
+    for v in chosen:
+        kind = v.causality if v.causality in ("input", "output") else "parameter"
+        ce = etree.SubElement(cons, qname("ssd", "Connector"), name=v.name, kind=kind)
+        t = variable_type(v)
+        if t not in TYPES:
+            raise SspError(f"SSD {name!r}: {comp}.{v.name}: type {t} not supported")
+        te = etree.SubElement(ce, qname("ssc", t))
+        unit = variable_unit(v) if t == "Real" else None
+        if unit:
+            te.set("unit", unit)
+            units.append(unit)
+    return units
+
+
+def _default_experiment(root: etree._Element, name: str, start_time: float, stop_time: float | None,
+                        step_size: float | None) -> None:
+    """``ssd:DefaultExperiment``: the times and, with a step, the OSP and OpenModelica annotations."""
     de = etree.SubElement(root, qname("ssd", "DefaultExperiment"), startTime=repr(float(start_time)))
     if stop_time is not None:
         de.set("stopTime", repr(float(stop_time)))
@@ -218,8 +247,6 @@ def make_ssd(name: str, fmus: Mapping[str, object], connections: Iterable[Connec
         etree.SubElement(alg, "{%s}FixedStepAlgorithm" % OSP_NS,
                          baseStepSize=repr(float(step_size)))
         _oms_annotation(anns, resultFile=f"{name}_res.mat", loggingInterval=repr(OMS_LOGGING_INTERVAL_S))
-    validate_tree(root, "ssd", f"SSD {name!r}")
-    return root
 
 
 def _oms_annotation(anns: etree._Element, fixed_step_master: dict | None = None, **info: str) -> None:
