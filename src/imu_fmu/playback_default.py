@@ -7,7 +7,7 @@ the Earth rate and the specific force of the Trajectory's model, rates only, 0 s
 FMU's default experiment) in 1 s nodes, with the altitude aid column. An Ins with its defaults
 navigates it with errors at rounding level.
 
-    python -m imu_fmu.playback_default        # rewrites src/imu_fmu/playback_default.csv
+    python tools/playback_default_record.py   # rewrites src/imu_fmu/playback_default.csv
 """
 from pathlib import Path
 
@@ -27,17 +27,14 @@ def rows():
     return t, tr["omega_ib_b"], tr["f_b"], np.broadcast_to(tr["alt_m"], t.shape)
 
 
-def write(path=PATH) -> Path:
+def write(path) -> Path:
+    """Write the record to ``path`` (tools/playback_default_record.py writes the shipped one)."""
     t, w, f, alt = rows()
     lines = ["# ImuPlayback default record: standing still, level, facing north at 68 deg N, 30 deg E, 100 m",
-             "# (the defaults of Trajectory and Ins); made by python -m imu_fmu.playback_default",
+             "# (the defaults of Trajectory and Ins); made by python tools/playback_default_record.py",
              "# kind = rate", "# axes = x,y,z",
              "t[s],gyro_x[rad/s],gyro_y[rad/s],gyro_z[rad/s],accel_x[m/s2],accel_y[m/s2],accel_z[m/s2],alt_aid[m]"]
     for k in range(len(t)):
         lines.append(",".join(repr(float(x)) for x in (t[k], *w[k], *f[k], alt[k])))
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
     return Path(path)
-
-
-if __name__ == "__main__":
-    print(write())

@@ -11,12 +11,11 @@ module, bundled packages, this file), or with ``force``. It is written to a temp
 validated with fmpy and only then renamed, so a failed build leaves the old FMU (or none) in
 place.
 
-    python -m sins_fmu.fmubuild.build [--force] [--dest DIR] [Trajectory Imu Ins]
+``sins-fmu build`` is the command that runs it (the FMUs with the SSP files).
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import logging
 import re
@@ -223,23 +222,3 @@ def build_fmus(dest=None, only: Optional[Iterable[str]] = None,
             raise BuildError(f"unknown FMU {n!r}; choose from {', '.join(SLAVES)}")
         names.append(by_lower[n.lower()])
     return {n: build_fmu(SLAVES[n], n, dest, PACKAGES, force) for n in names}
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sins_fmu.fmubuild.build", description=__doc__.split("\n")[0])
-    parser.add_argument("names", nargs="*", metavar="NAME", help=f"FMUs to build ({', '.join(SLAVES)}); default all")
-    parser.add_argument("--dest", default=None, help="output directory (default: fmus/ of the "
-                        "checkout, else of the working directory)")
-    parser.add_argument("--force", action="store_true", help="rebuild even if up to date")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    try:
-        build_fmus(args.dest, args.names or None, args.force)
-    except BuildError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
