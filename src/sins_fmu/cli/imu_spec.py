@@ -25,6 +25,7 @@ from ..noise.imu_spec import (
     write_kalibr,
     write_preset,
 )
+from .catalog import add
 from .exits import EXIT_OK, writable_file
 from .options import out_path
 
@@ -45,7 +46,7 @@ _FIGURES = (("arw", "DEG/RTH", "gyro angle random walk, deg/sqrt(h)"),
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser("imu-spec", help="datasheet figures <-> Imu parameter set (SSV), Kalibr imu.yaml")
+    p = add(subparsers, "imu-spec")
     sub = p.add_subparsers(dest="spec_command", metavar="ACTION")
     sub.required = True
     m = sub.add_parser("make", help="an Imu SSV from datasheet figures or a Kalibr imu.yaml")
@@ -105,3 +106,8 @@ def _show(args) -> int:
 
 def main_imu_spec(args) -> int:
     return _make(args) if args.spec_command == "make" else _show(args)
+
+
+def add_parsers(sub) -> None:
+    """Add the command to the subparsers ``sub`` (sins_fmu.cli builds it only when it is named)."""
+    add_parser(sub).set_defaults(func=main_imu_spec)
