@@ -1,13 +1,15 @@
 """Units of the FMU variables: the SI base-unit exponents of a unit name (for ``UnitDefinitions``)
-and the display units the FMUs declare (``DISPLAY_UNITS``: name -> (unit, factor))."""
+and the display units the FMUs declare (``DISPLAY_UNITS``: name -> (unit, factor)).
+
+Unit names are parsed by the project's one parser, ``sins_core.units.parse_unit_name``; the
+constants (degrees, standard gravity) are ``sins_core.units``'s.
+"""
 
 from __future__ import annotations
 
-import math
-import re
 from typing import Optional
 
-DEG_PER_RAD = 180.0 / math.pi
+from sins_core.units import DEG_PER_RAD, G0_MPS2, parse_unit_name
 
 #: named units whose BaseUnit exponents cannot be parsed from the name (None: no BaseUnit element)
 UNITS: dict = {"1": {}, "Hz": {"s": -1}}
@@ -23,28 +25,31 @@ DISPLAY_UNITS: dict = {
     "kn": ("m/s", 3600.0 / 1852.0),
     "min": ("s", 1.0 / 60.0),
     "h": ("s", 1.0 / 3600.0),
-    "mg": ("m/s2", 1e3 / 9.80665),  # milli-g (standard gravity)
+    "mg": ("m/s2", 1e3 / G0_MPS2),  # milli-g (standard gravity)
     "ppm": ("1", 1e6),
 }
-
-_BASE_RE = re.compile(r"(kg|mol|cd|rad|m|s|A|K)(-?\d+)?")
 
 
 def unit_exponents(unit: str, extra: Optional[dict] = None) -> Optional[dict]:
     """SI base-unit exponents of a unit name: ``"m/s2"`` -> ``{"m": 1, "s": -2}``; ``"1"`` -> ``{}``.
 
-    Names are ``num[/den]...`` with factors such as ``m``, ``s2``, ``rad``; others must be listed in
-    ``UNITS`` or ``extra`` (value None: define the unit without a BaseUnit)."""
+    Names are products of the SI base units (``m``, ``s2``, ``rad``, ...) with ``/``; others,
+    whose BaseUnit would need a factor (``deg``) or a non-integer exponent (``sqrt(s)``), must be
+    listed in ``UNITS`` or ``extra`` (value None: define the unit without a BaseUnit)."""
     table = {**UNITS, **(extra or {})}
     if unit in table:
         return table[unit]
-    exps: dict = {}
-    for k, part in enumerate(unit.split("/")):
-        if k == 0 and part == "1":
-            continue
-        m = _BASE_RE.fullmatch(part)
-        if m is None:
-            raise ValueError(f"unit {unit!r}: cannot derive SI base units from {part!r}; "
-                             f"add it to the class attribute UNITS, e.g. UNITS = {{{unit!r}: None}}")
-        exps[m[1]] = exps.get(m[1], 0) + (1 if k == 0 else -1) * int(m[2] or 1)
-    return {b: e for b, e in exps.items() if e}
+    try:
+        factor, exps = parse_unit_name(unit)
+    except (ValueError, ZeroDivisionError, OverflowError) as e:
+        problem = str(e)
+    else:
+        problem = None
+        if factor != 1.0:
+            problem = f"it is {factor!r} times a product of SI base units"
+        elif any(e.denominator != 1 for e in exps.values()):
+            problem = "not all its exponents are integers, as a BaseUnit's must be"
+    if problem is not None:
+        raise ValueError(f"unit {unit!r}: cannot derive SI base units ({problem}); "
+                         f"add it to the class attribute UNITS, e.g. UNITS = {{{unit!r}: None}}")
+    return {b: int(e) for b, e in exps.items() if e}

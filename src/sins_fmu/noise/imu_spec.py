@@ -49,6 +49,7 @@ import yaml
 from sins_core.imu import AXES, MIS_PAIRS
 from sins_core.imu import DEFAULTS as IMU_PARAMETERS
 from sins_core.noise import FLICKER_FLOOR, AllanCoefficients
+from sins_core.units import G0_MPS2, RAD_PER_DEG
 
 from ..exceptions import InputError
 from ..fileio import atomic_path, atomic_write_text
@@ -58,8 +59,6 @@ from .floor import DEFAULT_TC, bias_for_floor, choose_t_c, model_floor
 from .imu_ssv import PARAMS, check_coefficient, parameter_name
 from .records import CHANNELS
 
-DEG = math.pi / 180.0
-G = 9.80665
 IEEE_FLOOR = FLICKER_FLOOR  # sqrt(2 ln 2 / pi) = 0.6643, the IEEE 952 flicker floor per unit B
 CONVENTIONS = ("adev-min", "ieee")
 
@@ -181,12 +180,12 @@ def _bias(adev_min: float, N: float, K: float, t_c: float, what: str, given: str
 def to_parameters(ds: Datasheet, component: str = "Imu") -> dict:
     """``{"Imu.<parameter>": SI value}`` of every axis."""
     p = {}
-    n_g, n_a = ds.arw * DEG / 60.0, ds.vrw / 60.0
-    k_g, k_a = ds.gyro_rrw * DEG / 3600.0 / 60.0, ds.accel_rrw / 3600.0 / 60.0
-    gb, tcg = _bias(_adev_min(ds.gyro_bi, ds.bi_convention) * DEG / 3600.0, n_g, k_g, ds.t_c,
+    n_g, n_a = ds.arw * RAD_PER_DEG / 60.0, ds.vrw / 60.0
+    k_g, k_a = ds.gyro_rrw * RAD_PER_DEG / 3600.0 / 60.0, ds.accel_rrw / 3600.0 / 60.0
+    gb, tcg = _bias(_adev_min(ds.gyro_bi, ds.bi_convention) * RAD_PER_DEG / 3600.0, n_g, k_g, ds.t_c,
                     "gyro bias instability", f"--gyro-bi {ds.gyro_bi:g} deg/h against --arw {ds.arw:g} "
                     f"deg/sqrt(h) and --gyro-rrw {ds.gyro_rrw:g} deg/h/sqrt(h)")
-    ab, tca = _bias(_adev_min(ds.accel_bi, ds.bi_convention) * 1e-3 * G, n_a, k_a, ds.accel_t_c or ds.t_c,
+    ab, tca = _bias(_adev_min(ds.accel_bi, ds.bi_convention) * 1e-3 * G0_MPS2, n_a, k_a, ds.accel_t_c or ds.t_c,
                     "accelerometer bias instability", f"--accel-bi {ds.accel_bi:g} mg against --vrw "
                     f"{ds.vrw:g} m/s/sqrt(h) and --accel-rrw {ds.accel_rrw:g} m/s/h/sqrt(h)")
     for a in AXES:
@@ -194,7 +193,8 @@ def to_parameters(ds: Datasheet, component: str = "Imu") -> dict:
                   f"gyro_bi_{a}_radps": gb, f"accel_bi_{a}_mps2": ab,
                   f"gyro_bi_tc_{a}_s": float(tcg), f"accel_bi_tc_{a}_s": float(tca),
                   f"gyro_rrw_{a}_radpspsqrts": k_g, f"accel_rrw_{a}_mps2psqrts": k_a,
-                  f"gyro_bias_{a}_radps": ds.gyro_bias * DEG / 3600.0, f"accel_bias_{a}_mps2": ds.accel_bias * 1e-3 * G,
+                  f"gyro_bias_{a}_radps": ds.gyro_bias * RAD_PER_DEG / 3600.0,
+                  f"accel_bias_{a}_mps2": ds.accel_bias * 1e-3 * G0_MPS2,
                   f"gyro_sf_{a}": ds.gyro_sf * 1e-6, f"accel_sf_{a}": ds.accel_sf * 1e-6})
     for ij in MIS_PAIRS:
         p[f"gyro_mis_{ij}_rad"] = ds.gyro_mis * 1e-3
@@ -242,14 +242,15 @@ def from_parameters(values: dict, bi_convention: str = "adev-min") -> Datasheet:
     per = 1.0 if bi_convention == "adev-min" else 1.0 / IEEE_FLOOR
     tcg = [v[f"gyro_bi_tc_{a}_s"] for a in AXES if f"gyro_bi_tc_{a}_s" in v]
     tca = [v[f"accel_bi_tc_{a}_s"] for a in AXES if f"accel_bi_tc_{a}_s" in v]
-    return Datasheet(arw=worst("gyro_arw_{}_radpsqrts") * 60.0 / DEG, vrw=worst("accel_vrw_{}_mpspsqrts") * 60.0,
-                     gyro_bi=_floor(v, "gyro") * per * 3600.0 / DEG,
-                     accel_bi=_floor(v, "accel") * per / (1e-3 * G), bi_convention=bi_convention,
-                     gyro_rrw=worst("gyro_rrw_{}_radpspsqrts") * 3600.0 * 60.0 / DEG,
+    return Datasheet(arw=worst("gyro_arw_{}_radpsqrts") * 60.0 / RAD_PER_DEG,
+                     vrw=worst("accel_vrw_{}_mpspsqrts") * 60.0,
+                     gyro_bi=_floor(v, "gyro") * per * 3600.0 / RAD_PER_DEG,
+                     accel_bi=_floor(v, "accel") * per / (1e-3 * G0_MPS2), bi_convention=bi_convention,
+                     gyro_rrw=worst("gyro_rrw_{}_radpspsqrts") * 3600.0 * 60.0 / RAD_PER_DEG,
                      accel_rrw=worst("accel_rrw_{}_mps2psqrts") * 3600.0 * 60.0,
                      t_c=max(tcg) if tcg else DEFAULT_TC, accel_t_c=max(tca) if tca else 0.0,
-                     gyro_bias=worst("gyro_bias_{}_radps") * 3600.0 / DEG,
-                     accel_bias=worst("accel_bias_{}_mps2") / (1e-3 * G),
+                     gyro_bias=worst("gyro_bias_{}_radps") * 3600.0 / RAD_PER_DEG,
+                     accel_bias=worst("accel_bias_{}_mps2") / (1e-3 * G0_MPS2),
                      gyro_sf=worst("gyro_sf_{}") * 1e6, accel_sf=worst("accel_sf_{}") * 1e6,
                      gyro_mis=worst("gyro_mis_{}_rad", MIS_PAIRS) * 1e3,
                      accel_mis=worst("accel_mis_{}_rad", MIS_PAIRS) * 1e3)
@@ -337,8 +338,8 @@ def to_kalibr(ds: Datasheet, topic: str = "/imu/data") -> str:
 KALIBR_KEYS = {
     "accelerometer_noise_density": ("vrw", 60.0, "m/s^2/sqrt(Hz)"),
     "accelerometer_random_walk": ("accel_rrw", 3600.0 * 60.0, "m/s^3/sqrt(Hz)"),
-    "gyroscope_noise_density": ("arw", 60.0 / DEG, "rad/s/sqrt(Hz)"),
-    "gyroscope_random_walk": ("gyro_rrw", 3600.0 * 60.0 / DEG, "rad/s^2/sqrt(Hz)"),
+    "gyroscope_noise_density": ("arw", 60.0 / RAD_PER_DEG, "rad/s/sqrt(Hz)"),
+    "gyroscope_random_walk": ("gyro_rrw", 3600.0 * 60.0 / RAD_PER_DEG, "rad/s^2/sqrt(Hz)"),
     "update_rate": ("rate_hz", 1.0, "Hz"),
 }
 

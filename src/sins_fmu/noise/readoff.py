@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sins_core.units import si_factor
+
 IEEE_FLOOR = 0.664   # ADEV floor of a bias-instability (flicker) term, in units of B
 
 
@@ -63,16 +65,19 @@ def readoff(taus, adev, tau_min: float | None = None, tau_max: float | None = No
 
 FIT_KEYS = ("N", "B", "K", "Q", "t_c")
 UNITS = {"gyro": "rad/s", "accel": "m/s^2"}
-_DEG = 180.0 / math.pi
-_G = 9.80665
-#: datasheet units per sensor: name -> (unit, factor from SI)
-DATASHEET = {
-    "gyro": {"N": ("deg/sqrt(h)", _DEG * 60.0), "B": ("deg/h", _DEG * 3600.0),
-             "K": ("deg/h/sqrt(h)", _DEG * 3600.0 * 60.0), "Q": ("arcsec", _DEG * 3600.0),
-             "adev_min": ("deg/h", _DEG * 3600.0)},
-    "accel": {"N": ("m/s/sqrt(h)", 60.0), "B": ("mg", 1e3 / _G), "K": ("m/s/h/sqrt(h)", 3600.0 * 60.0),
-              "Q": ("m/s", 1.0), "adev_min": ("mg", 1e3 / _G)},
+#: the SI unit of each reported value, per sensor (N in unit sqrt(s), K in unit / sqrt(s), Q in unit s)
+SI_UNITS = {
+    "gyro": {"N": "rad/sqrt(s)", "B": "rad/s", "K": "rad/s/sqrt(s)", "Q": "rad", "adev_min": "rad/s"},
+    "accel": {"N": "m/s/sqrt(s)", "B": "m/s^2", "K": "m/s^2/sqrt(s)", "Q": "m/s", "adev_min": "m/s^2"},
 }
+#: the datasheet unit of each reported value, per sensor
+DATASHEET_UNITS = {
+    "gyro": {"N": "deg/sqrt(h)", "B": "deg/h", "K": "deg/h/sqrt(h)", "Q": "arcsec", "adev_min": "deg/h"},
+    "accel": {"N": "m/s/sqrt(h)", "B": "mg", "K": "m/s/h/sqrt(h)", "Q": "m/s", "adev_min": "mg"},
+}
+#: datasheet units per sensor: name -> (unit, factor from SI), by the one unit parser
+DATASHEET = {sensor: {k: (unit, 1.0 / si_factor(unit, SI_UNITS[sensor][k])) for k, unit in units.items()}
+             for sensor, units in DATASHEET_UNITS.items()}
 
 
 def _num(x):
@@ -109,7 +114,7 @@ def datasheet_lines(ch: str, f, tau_min: float | None = None, tau_max: float | N
             ("ADEV min", IEEE_FLOOR * c.B * u["adev_min"][1], ro.adev_min * u["adev_min"][1],
              f"{u['adev_min'][0]} at tau = {ro.tau_min_s:.3g} s (a datasheet's 'bias instability'; fit: 0.664 B)"),
             ("K", c.K * u["K"][1], None, u["K"][0])]
-    lines = [f"  {'datasheet units':<13}{'fit':<13}{'read-off'}"]
+    lines = [f"  {'datasheet units':<18}{'fit':<13}{'read-off':<13}unit"]
     for name, fit, read, unit in rows:
-        lines.append(f"    {name:<9}{fit:<13.4g}{'-' if read is None else format(read, '.4g'):<13}{unit}")
+        lines.append(f"    {name:<16}{fit:<13.4g}{'-' if read is None else format(read, '.4g'):<13}{unit}")
     return lines

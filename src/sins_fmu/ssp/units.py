@@ -8,42 +8,26 @@ variable's unit, by the first of:
 2. both units as SI base-unit exponents with a factor and an offset (SI = factor * value +
    offset), each from, in this order: the SSV's ``ssv:Units`` (``ssc:Unit`` / ``ssc:BaseUnit``),
    for an SSV bound in an SSD (or inline in it) the SSD's ``ssd:Units`` (``with_ssd_units``),
-   the FMU's ``UnitDefinitions`` (``BaseUnit``), or the unit's name parsed from the atoms of
-   :data:`ATOMS` and the SI base units (``kg m s A K mol cd rad``), joined by ``.``/``*``, ``/``,
-   integer powers (``s2``, ``s^-1``) and ``sqrt(...)``: ``deg/h``, ``deg/sqrt(h)``, ``ppm``,
-   ``mg/sqrt(Hz)``.
+   the FMU's ``UnitDefinitions`` (``BaseUnit``), or the unit's name parsed by the project's one
+   unit parser, ``sins_core.units.parse_unit_name`` (the named units of its ``ATOMS`` and the SI
+   base units ``kg m s A K mol cd rad``, joined by ``.``/``*``, ``/``, integer powers (``s2``,
+   ``s^-1``) and ``sqrt(...)``: ``deg/h``, ``deg/sqrt(h)``, ``ppm``, ``mg/sqrt(Hz)``).
 
 The two must have the same base-unit exponents; anything else (an unknown unit, a unit of
 another quantity) is refused with a ValueError naming the unit and the expected one. A value
-without a unit is in its variable's unit. ``mg`` / ``ug`` are milli- / micro-g (standard
-gravity), as IMU datasheets write them; an SSV that means milligrams declares its own ssc:Unit.
+without a unit is in its variable's unit. ``g`` / ``mg`` / ``ug`` are standard gravity and its milli /
+micro, as IMU datasheets write them; an SSV that means grams declares its own ssc:Unit.
 """
 
 from __future__ import annotations
 
-import math
-import re
-from fractions import Fraction
 from typing import Iterable, Mapping, NamedTuple
+
+from sins_core.units import ATOMS, BASE, dimension, parse_unit_name
 
 from .sspxml import NS
 
-BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-G0 = 9.80665
-#: named units beyond the SI base units: name -> (SI factor, {base unit: exponent})
-ATOMS = {
-    "deg": (math.pi / 180.0, {"rad": 1}),
-    "arcmin": (math.pi / 10800.0, {"rad": 1}),
-    "arcsec": (math.pi / 648000.0, {"rad": 1}),
-    "h": (3600.0, {"s": 1}),
-    "min": (60.0, {"s": 1}),
-    "Hz": (1.0, {"s": -1}),
-    "ppm": (1e-6, {}),
-    "mg": (G0 * 1e-3, {"m": 1, "s": -2}),
-    "ug": (G0 * 1e-6, {"m": 1, "s": -2}),
-    "km": (1e3, {"m": 1}),
-    "mm": (1e-3, {"m": 1}),
-}
+__all__ = ["ATOMS", "BASE", "UnitDef", "convert", "parse_unit_name", "ssv_unit_defs", "unit_def", "with_ssd_units"]
 
 
 class UnitDef(NamedTuple):
@@ -52,62 +36,6 @@ class UnitDef(NamedTuple):
     exps: tuple
     factor: float = 1.0
     offset: float = 0.0
-
-
-def _exps(d: Mapping) -> tuple:
-    return tuple(sorted((k, Fraction(v)) for k, v in d.items() if v))
-
-
-_FACTOR = re.compile(r"([A-Za-z]+)(?:\^?([+-]?[0-9]+))?\Z")
-
-
-def _parse_product(text: str, what: str):
-    factor, exps = 1.0, {}
-    for part in re.split(r"[.*·]", text):
-        part = part.strip()
-        if part in ("", "1"):
-            continue
-        m = re.fullmatch(r"sqrt\((.*)\)", part)
-        if m:
-            f, e = parse_unit_name(m.group(1))
-            factor *= math.sqrt(f)
-            for k, v in e.items():
-                exps[k] = exps.get(k, 0) + Fraction(v) / 2
-            continue
-        m = _FACTOR.match(part)
-        if not m:
-            raise ValueError(f"cannot interpret unit {what!r} (factor {part!r})")
-        name, power = m.group(1), int(m.group(2) or 1)
-        if name in BASE:
-            f, e = 1.0, {name: 1}
-        elif name in ATOMS:
-            f, e = ATOMS[name]
-        else:
-            raise ValueError(f"unknown unit {name!r} in {what!r}")
-        factor *= f ** power
-        for k, v in e.items():
-            exps[k] = exps.get(k, 0) + Fraction(v) * power
-    return factor, exps
-
-
-def parse_unit_name(text: str):
-    """``(SI factor, {base: exponent})`` of a unit name (module docstring); ValueError otherwise."""
-    depth, parts, cur = 0, [], ""
-    for ch in text.strip():  # split at the '/' outside parentheses
-        depth += (ch == "(") - (ch == ")")
-        if ch == "/" and depth == 0:
-            parts.append(cur)
-            cur = ""
-        else:
-            cur += ch
-    parts.append(cur)
-    factor, exps = 1.0, {}
-    for i, part in enumerate(parts):
-        f, e = _parse_product(part, text)
-        factor = factor * f if i == 0 else factor / f
-        for k, v in e.items():
-            exps[k] = exps.get(k, 0) + (v if i == 0 else -v)
-    return factor, exps
 
 
 def ssv_unit_defs(root) -> dict:
@@ -120,7 +48,7 @@ def ssv_unit_defs(root) -> dict:
             continue
         try:
             exps = {k: int(b.get(k, "0")) for k in BASE}
-            out[name] = UnitDef(_exps(exps), float(b.get("factor", "1")), float(b.get("offset", "0")))
+            out[name] = UnitDef(dimension(exps), float(b.get("factor", "1")), float(b.get("offset", "0")))
         except ValueError:
             continue  # a malformed definition: the unit counts as undefined
     return out
@@ -137,7 +65,7 @@ def _fmu_def(name: str, fmu_units: Iterable):
         if u.name == name and getattr(u, "baseUnit", None) is not None:
             b = u.baseUnit
             exps = {k: int(getattr(b, k, 0) or 0) for k in BASE}
-            return UnitDef(_exps(exps), float(b.factor), float(b.offset))
+            return UnitDef(dimension(exps), float(b.factor), float(b.offset))
     return None
 
 
@@ -152,7 +80,7 @@ def unit_def(name: str, ssv_units: Mapping, fmu_units: Iterable):
         factor, exps = parse_unit_name(name)
     except (ValueError, ZeroDivisionError, OverflowError):
         return None
-    return UnitDef(_exps(exps), factor, 0.0)
+    return UnitDef(dimension(exps), factor, 0.0)
 
 
 def convert(value: float, unit: str, target: str, ssv_units: Mapping = {}, fmu_units: Iterable = ()) -> float:
