@@ -38,6 +38,7 @@ ATOMS = {
     "ug": (G0_MPS2 * 1e-6, {"m": 1, "s": -2}),
     "km": (1e3, {"m": 1}),
     "mm": (1e-3, {"m": 1}),
+    "kn": (1852.0 / 3600.0, {"m": 1, "s": -1}),   # knot: a nautical mile an hour
     "mrad": (1e-3, {"rad": 1}),
 }
 #: the longest unit name parsed (a unit is a short text; a longer one is refused unread)
