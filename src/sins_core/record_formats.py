@@ -19,16 +19,17 @@ from pathlib import Path
 import numpy as np
 
 from .record_guard import MAX_META_CHARS, decode_text, load_npz, npz_meta, parse_number
-from .record_type import ARCSEC, G_STANDARD, KINDS, Record, RecordError, check_nodes, fail
+from .record_type import KINDS, Record, RecordError, check_nodes, fail
+from .units import parse_unit_name, si_factor
 
-_DEG = math.pi / 180.0
-
-#: unit name -> factor to SI, per quantity
-UNITS = {
-    "gyro_rate": {"rad/s": 1.0, "deg/s": _DEG, "deg/h": _DEG / 3600.0},
-    "gyro_increment": {"rad": 1.0, "deg": _DEG, "arcsec": ARCSEC},
-    "accel_rate": {"m/s2": 1.0, "m/s^2": 1.0, "g": G_STANDARD},
-    "accel_increment": {"m/s": 1.0},
+#: the SI unit of each quantity of a channel column; a column may be in any unit of that quantity
+#: (``sins_core.units``: the one unit parser), e.g. those of ``UNIT_EXAMPLES``
+SI_UNITS = {"gyro_rate": "rad/s", "gyro_increment": "rad", "accel_rate": "m/s2", "accel_increment": "m/s"}
+UNIT_EXAMPLES = {
+    "gyro_rate": ("rad/s", "deg/s", "deg/h"),
+    "gyro_increment": ("rad", "deg", "arcsec"),
+    "accel_rate": ("m/s2", "m/s^2", "g", "mg"),
+    "accel_increment": ("m/s",),
 }
 #: CSV channel columns: name -> (sensor, quantity, axis index)
 CHANNELS = {}
@@ -44,6 +45,13 @@ SENSOR_CHANNELS = tuple(f"{s}_{a}" for s in ("gyro", "accel") for a in "xyz")
 TIME_COLUMNS = ("t", "time")
 AUX_COLUMNS = ("alt_aid",)  # [m]
 TRUTH_PREFIX = "truth_"     # truth_<Trajectory output name>, SI unit of the name
+#: the old Allan CSV dialect's column names -> this dialect's (read with a deprecation note)
+OLD_DIALECT = {"t_s": "t", **{f"g{a}": f"gyro_{a}" for a in "xyz"}, **{f"dth{a}": f"dtheta_{a}" for a in "xyz"},
+               **{f"a{a}": f"accel_{a}" for a in "xyz"}, **{f"dv{a}": f"dv_{a}" for a in "xyz"}}
+#: an old-dialect channel column -> the sensor channel it holds (``gx``, ``dthx``: ``gyro_x``)
+CHANNELS_OF_OLD = {k: f"{CHANNELS[v][0]}_{'xyz'[CHANNELS[v][2]]}" for k, v in OLD_DIALECT.items() if v in CHANNELS}
+OLD_DIALECT_NOTE = ("the old Allan CSV dialect (t_s, gx[...], dthx[...]) is deprecated: write this one "
+                    "(docs/playback.md: t[s], gyro_x[deg/s], dtheta_x[rad], accel_x[g], ...)")
 #: metadata whose value is a JSON object (the Ins parameters the recorder writes; docs/playback.md)
 JSON_META_KEYS = ("ins_parameters",)
 MAX_JSON_META_CHARS = MAX_META_CHARS  # of one such value (the recorder's: a few kB)
@@ -117,19 +125,26 @@ def check_json_meta(source: str, where: str, key: str, text) -> dict:
 
 
 def _csv_unit(source, name, unit, sensor, quantity, override, line=1):
-    table = UNITS[f"{sensor}_{quantity}"]
+    """The factor to SI of a channel column's unit (the header's, else the parameter's), by the
+    one unit parser (``sins_core.units``): any unit of the channel's quantity."""
+    si = SI_UNITS[f"{sensor}_{quantity}"]
+    examples = ", ".join(UNIT_EXAMPLES[f"{sensor}_{quantity}"])
     if unit is None:
         if override in (None, "", "auto"):
             fail(source, line, f"column {name!r} has no unit: write {name}[unit] or set the "
-                  f"{sensor}_unit parameter (one of {', '.join(table)})", name)
+                  f"{sensor}_unit parameter (a {sensor} {quantity} unit such as {examples})", name)
         unit = override
     elif override not in (None, "", "auto") and override != unit:
         fail(source, line, f"the header declares unit {unit!r} but the {sensor}_unit parameter "
               f"says {override!r}", name)
-    if unit not in table:
-        fail(source, line, f"unit {unit!r} is not a {sensor} {quantity} unit (accepted: "
-              f"{', '.join(table)})", name)
-    return table[unit]
+    try:
+        factor = si_factor(unit, si)
+    except ValueError:
+        factor = math.nan
+    if not (math.isfinite(factor) and factor > 0):
+        fail(source, line, f"unit {unit!r} is not a {sensor} {quantity} unit (units of {si}, e.g. "
+              f"{examples})", name)
+    return factor
 
 
 def _held_channels(source, line, text) -> list:
@@ -145,17 +160,10 @@ def _held_channels(source, line, text) -> list:
     return names
 
 
-def read_csv(path, kind: str = "auto", gyro_unit: str = "auto", accel_unit: str = "auto") -> Record:
-    """Read our CSV format (docs/playback.md).  A record of some channels (one gyro on a rate
-    table) names them in a ``# channels = gyro_x,...`` line before the header and may leave the
-    others' columns out: they are read as zeros, as ``sins-fmu allan synth`` writes them, and the
-    Allan analysis takes only the channels named."""
-    source = str(path)
+def _csv_lines(source: str, text: str):
+    """``(meta, meta_lines, header, header_line, rows)`` of a CSV text: the ``# key = value``
+    lines before the header, the header's fields, and ``(line number, text)`` of each data row."""
     meta, meta_lines, header, header_line, rows = {}, {}, None, 0, []
-    with open(path, "rb") as f:
-        text = decode_text(f.read(), source)
-    # float() is an ASCII decimal parser on ASCII text without '_'; otherwise check each field
-    number = float if text.isascii() and "_" not in text else parse_number
     for lineno, line in enumerate(re.split(r"\r\n|\r|\n", text), start=1):
         s = line.strip()
         if not s:
@@ -180,63 +188,89 @@ def read_csv(path, kind: str = "auto", gyro_unit: str = "auto", accel_unit: str 
         rows.append((lineno, s))
     if header is None:
         raise RecordError(f"{source}: no header row (expected e.g. t[s],gyro_x[rad/s],...)")
-    file_kind = meta.get("kind", "auto")
-    if file_kind not in KINDS:
-        fail(source, header_line, f"'# kind = {file_kind}' must be rate or increment")
-    if kind not in KINDS:
-        raise RecordError(f"kind = {kind!r} must be one of {', '.join(KINDS)}")
-    if "auto" not in (file_kind, kind) and file_kind != kind:
-        fail(source, header_line, f"the header says kind = {file_kind} but the kind parameter "
-              f"says {kind}")
-    generic_kind = kind if kind != "auto" else file_kind
+    return meta, meta_lines, header, header_line, rows
+
+
+def _split_name(source, line, raw):
+    """``(name, unit or None)`` of a header field ``name[unit]``."""
+    name, _, rest = raw.strip().partition("[")
+    if rest and not rest.endswith("]"):
+        fail(source, line, f"column {raw!r}: unit must be written name[unit]")
+    return name.strip(), (rest[:-1].strip() if rest else None)
+
+
+def _old_dialect(source, header, line, meta, meta_lines, notes) -> dict:
+    """The renaming of an old-dialect Allan CSV's columns (time column ``t_s``; :data:`OLD_DIALECT`)
+    into this dialect's, {} for another header; the channels an old-dialect file has become its
+    ``# channels`` line, and a deprecation note is added to ``notes``."""
+    names = [_split_name(source, line, raw)[0] for raw in header]
+    if "t_s" not in names:
+        return {}
+    held = {CHANNELS_OF_OLD[n] for n in names if n in CHANNELS_OF_OLD}
+    if held and "channels" not in meta and len(held) < len(SENSOR_CHANNELS):
+        meta["channels"], meta_lines["channels"] = ",".join(c for c in SENSOR_CHANNELS if c in held), line
+    notes.append(OLD_DIALECT_NOTE)
+    return OLD_DIALECT
+
+
+def _csv_columns(source, header, line, generic_kind, gyro_unit, accel_unit, rename):
+    """``(time column, {(quantity, sensor, axis): (column, factor)}, {aux name: column})``; the
+    columns named as in the file, read as ``rename`` says (the old dialect's names)."""
     tcol, chans, aux = None, {}, {}
     for i, raw in enumerate(header):
-        name, _, rest = raw.strip().partition("[")
-        name = name.strip()
-        unit = rest[:-1].strip() if rest.endswith("]") else None
-        if rest and not rest.endswith("]"):
-            fail(source, header_line, f"column {raw!r}: unit must be written name[unit]")
-        if name in TIME_COLUMNS:
+        name, unit = _split_name(source, line, raw)
+        known = rename.get(name, name)
+        if known in TIME_COLUMNS:
             if tcol is not None:
-                fail(source, header_line, "two time columns", name)
+                fail(source, line, "two time columns", name)
             if unit not in (None, "s"):
-                fail(source, header_line, f"time unit {unit!r} must be s", name)
+                fail(source, line, f"time unit {unit!r} must be s", name)
             tcol = i
-        elif name in CHANNELS:
-            sensor, quantity, axis = CHANNELS[name]
+        elif known in CHANNELS:
+            sensor, quantity, axis = CHANNELS[known]
             if quantity is None:
                 if generic_kind == "auto":
-                    fail(source, header_line, f"column {name!r} does not say whether it holds "
-                          "rates or increments: add '# kind = rate' (or increment) before the "
-                          "header, or set the kind parameter", name)
+                    fail(source, line, f"column {name!r} does not say whether it holds rates or increments: "
+                         "add '# kind = rate' (or increment) before the header, or set the kind parameter", name)
                 quantity = generic_kind
             key = (quantity, sensor, axis)
             if key in chans:
-                fail(source, header_line, f"channel {sensor} {quantity} {'xyz'[axis]} appears "
-                      "twice", name)
-            factor = _csv_unit(source, name, unit, sensor, quantity,
-                               gyro_unit if sensor == "gyro" else accel_unit, header_line)
-            chans[key] = (i, factor)
-        elif name in AUX_COLUMNS or name.startswith(TRUTH_PREFIX):
-            if unit not in (None, "m", "rad", "1", "m/s", "rad/s", "m/s2"):
-                fail(source, header_line, f"unit {unit!r} of column {name!r}: SI units only", name)
-            key = "alt_aid_m" if name == "alt_aid" else name
+                fail(source, line, f"channel {sensor} {quantity} {'xyz'[axis]} appears twice", name)
+            chans[key] = (i, _csv_unit(source, name, unit, sensor, quantity,
+                                       gyro_unit if sensor == "gyro" else accel_unit, line))
+        elif known in AUX_COLUMNS or known.startswith(TRUTH_PREFIX):
+            if unit is not None and not _is_si(unit):
+                fail(source, line, f"unit {unit!r} of column {name!r}: SI units only", name)
+            key = "alt_aid_m" if known == "alt_aid" else known
             if key in aux:
-                fail(source, header_line, "column appears twice", name)
+                fail(source, line, "column appears twice", name)
             aux[key] = i
         else:
-            fail(source, header_line, f"unknown column {name!r} (known: t, "
-                  f"{', '.join(CHANNELS)}, alt_aid, truth_*)", name)
+            fail(source, line, f"unknown column {name!r} (known: t, {', '.join(CHANNELS)}, alt_aid, truth_*"
+                 + (f"; old Allan dialect: {', '.join(rename)}" if rename else "") + ")", name)
     if tcol is None:
-        fail(source, header_line, "no time column t[s]")
+        fail(source, line, "no time column t[s]")
+    return tcol, chans, aux
+
+
+def _is_si(unit: str) -> bool:
+    """A unit name that is a product of SI base units (factor 1), such as ``m/s2`` or ``1``."""
+    try:
+        return parse_unit_name(unit)[0] == 1.0
+    except (ValueError, ZeroDivisionError, OverflowError):
+        return False
+
+
+def _csv_quantities(source, line, chans, meta, meta_lines) -> dict:
+    """``{quantity: [(column, factor) or None per sensor channel]}``: every quantity the header
+    has, complete, or the channels of the ``# channels`` line (the others None: zeros)."""
     quantities = {}
     for q in ("rate", "increment"):
         got = {(s, a) for (qq, s, a) in chans if qq == q}
         if got and len(got) != 6:
-            missing = [f"{s}_{'xyz'[a]}" for s in ("gyro", "accel") for a in range(3)
-                       if (s, a) not in got]
+            missing = [f"{s}_{'xyz'[a]}" for s in ("gyro", "accel") for a in range(3) if (s, a) not in got]
             if "channels" not in meta:
-                fail(source, header_line, f"{q} channels incomplete: missing {', '.join(missing)} (a record of "
+                fail(source, line, f"{q} channels incomplete: missing {', '.join(missing)} (a record of "
                      f"some channels names them in a '# channels = gyro_x,...' line before the header)")
             held = _held_channels(source, meta_lines["channels"], meta["channels"])
             lacking = [c for c in held if c in missing]
@@ -246,7 +280,12 @@ def read_csv(path, kind: str = "auto", gyro_unit: str = "auto", accel_unit: str 
         if got:  # a channel the '# channels' line leaves out and the header lacks: zeros
             quantities[q] = [chans.get((q, s, a)) for s in ("gyro", "accel") for a in range(3)]
     if not quantities:
-        fail(source, header_line, "no gyro/accelerometer channels")
+        fail(source, line, "no gyro/accelerometer channels")
+    return quantities
+
+
+def _csv_values(source, header, rows, number):
+    """``(values (rows, columns), line numbers)`` of the data rows, every field a finite number."""
     ncol = len(header)
     data = np.empty((len(rows), ncol))
     lines = np.empty(len(rows), dtype=np.int64)
@@ -260,11 +299,39 @@ def read_csv(path, kind: str = "auto", gyro_unit: str = "auto", accel_unit: str 
             except ValueError:
                 fail(source, lineno, f"{x.strip()!r} is not a number", header[i].strip())
             if not math.isfinite(v):
-                fail(source, lineno, f"value {x.strip()!r} is not finite (NaN or inf)",
-                      header[i].strip())
+                fail(source, lineno, f"value {x.strip()!r} is not finite (NaN or inf)", header[i].strip())
             data[k, i] = v
         lines[k] = lineno
-    rec = Record(source, "csv", data[:, tcol].copy(), lines)
+    return data, lines
+
+
+def read_csv(path, kind: str = "auto", gyro_unit: str = "auto", accel_unit: str = "auto") -> Record:
+    """Read our CSV format (docs/playback.md).  A record of some channels (one gyro on a rate
+    table) names them in a ``# channels = gyro_x,...`` line before the header and may leave the
+    others' columns out: they are read as zeros, as ``sins-fmu allan synth`` writes them, and the
+    Allan analysis takes only the channels named.  A file of the old Allan dialect (``t_s``,
+    ``gx[...]``, ``dthx[...]``; :data:`OLD_DIALECT`) is read as this dialect with its columns
+    renamed, the channels it has as its ``# channels`` line, and a deprecation note."""
+    source = str(path)
+    with open(path, "rb") as f:
+        text = decode_text(f.read(), source)
+    # float() is an ASCII decimal parser on ASCII text without '_'; otherwise check each field
+    number = float if text.isascii() and "_" not in text else parse_number
+    meta, meta_lines, header, header_line, rows = _csv_lines(source, text)
+    notes = []
+    rename = _old_dialect(source, header, header_line, meta, meta_lines, notes)
+    file_kind = meta.get("kind", "auto")
+    if file_kind not in KINDS:
+        fail(source, header_line, f"'# kind = {file_kind}' must be rate or increment")
+    if kind not in KINDS:
+        raise RecordError(f"kind = {kind!r} must be one of {', '.join(KINDS)}")
+    if "auto" not in (file_kind, kind) and file_kind != kind:
+        fail(source, header_line, f"the header says kind = {file_kind} but the kind parameter says {kind}")
+    tcol, chans, aux = _csv_columns(source, header, header_line, kind if kind != "auto" else file_kind,
+                                    gyro_unit, accel_unit, rename)
+    quantities = _csv_quantities(source, header_line, chans, meta, meta_lines)
+    data, lines = _csv_values(source, header, rows, number)
+    rec = Record(source, "csv", data[:, tcol].copy(), lines, notes=notes)
     for q, cols in quantities.items():
         arr = np.stack([np.zeros(len(rows)) if c is None else data[:, c[0]] * c[1] if c[1] != 1.0
                         else data[:, c[0]] for c in cols], axis=1)

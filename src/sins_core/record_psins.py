@@ -18,7 +18,8 @@ import numpy as np
 
 from .record_guard import NUMERIC_KINDS, decode_text, parse_number
 from .record_mat import MatValue, load_mat
-from .record_type import ARCSEC, Record, RecordError, check_nodes, fail
+from .record_type import Record, RecordError, check_nodes, fail
+from .units import RAD_PER_ARCSEC
 
 #: bounds of the PSINS sampling interval [ms]: outside them the node times lose their meaning
 #: (1e-300 ms adds nothing to t0; 1e308 ms overflows)
@@ -28,6 +29,8 @@ _ROW = re.compile(r"[+-]?[0-9]+(?:[ \t]+[+-]?[0-9]+){5}\Z")  # a data row of six
 
 
 _NAMES = ["dtheta_x", "dtheta_y", "dtheta_z", "dv_x", "dv_y", "dv_z"]
+#: the columns of a PSINS MATLAB record's reference ``fogavp`` (PSINS conventions, radians, m/s, m, s)
+FOGAVP_COLUMNS = ("pitch", "roll", "yaw", "ve", "vn", "vu", "lat", "lon", "h", "t")
 
 
 def read_psins(path) -> Record:
@@ -77,7 +80,7 @@ def read_psins(path) -> Record:
     if not all(x > 0 for x in lsb):
         fail(source, l3, f"LSBs must be > 0, got {lsb}")
     counts = np.array(rows, dtype=float) if rows else np.empty((0, 6))
-    scale = np.array([lsb[0] * ARCSEC, lsb[1] * ARCSEC, lsb[2] * ARCSEC,
+    scale = np.array([lsb[0] * RAD_PER_ARCSEC, lsb[1] * RAD_PER_ARCSEC, lsb[2] * RAD_PER_ARCSEC,
                       lsb[3] * 1e-6 * g, lsb[4] * 1e-6 * g, lsb[5] * 1e-6 * g])
     n = len(rows)
     dt = dt_ms * 1e-3
@@ -138,13 +141,12 @@ def _numeric(value, source, name) -> np.ndarray:
 
 
 def read_psins_reference(path) -> dict:
-    """``fogavp`` of a PSINS MATLAB record: dict of arrays (PSINS conventions, radians)."""
+    """``fogavp`` of a PSINS MATLAB record: ``{column: array}`` of :data:`FOGAVP_COLUMNS`."""
     m = load_mat(path, str(path))
     if "fogavp" not in m:
         raise RecordError(f"{path}: no variable 'fogavp'")
     ref = _numeric(m["fogavp"], str(path), "fogavp")
     if ref.ndim != 2 or ref.shape[1] != 10:
         raise RecordError(f"{path}: fogavp has shape {ref.shape}, expected (n, 10)")
-    keys = ("pitch", "roll", "yaw", "ve", "vn", "vu", "lat", "lon", "h", "t")
-    return {k: ref[:, i].copy() for i, k in enumerate(keys)}
+    return {k: ref[:, i].copy() for i, k in enumerate(FOGAVP_COLUMNS)}
 

@@ -9,14 +9,11 @@ line (data row of a text file, or row index of a binary array) and the column.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 MIN_NODES = 4                        # fewest nodes of a usable record
-ARCSEC = math.pi / (180.0 * 3600.0)  # [rad]
-G_STANDARD = 9.80665                 # [m/s^2], the unit g
 KINDS = ("auto", "rate", "increment")  # what the channels hold (the kind parameter)
 #: largest |value| of a time stamp [s], a rate, an increment or a column (SI): beyond it no
 #: sensor or trajectory is meant, and sums and differences of such values overflow to inf

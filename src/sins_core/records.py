@@ -1,15 +1,18 @@
 """Recorded IMU data: readers, checks, axis mapping and conservative resampling (NumPy, no FMI).
 
-Used by the ImuPlayback FMU (src/imu_fmu/playback_model.py) and the recorder
-(sins_fmu/playback/recorder.py); the formats are specified in docs/playback.md. This module is the front:
+The one reader of every record format: used by the ImuPlayback FMU (src/imu_fmu/playback_model.py),
+the recorder and the real records' cases (sins_fmu/playback/) and ``sins-fmu allan fit``
+(sins_fmu/noise/records.py); the formats are specified in docs/playback.md. This module is the front:
 :func:`read_record` picks a reader by the file extension, and the whole public API is re-exported
 here from the modules that hold it:
 
 * :mod:`sins_core.record_type`      the :class:`Record` (nodes in the sensor's axes, SI), the
   :class:`RecordError` (a ValueError naming the file, the line and the column) and the checks
   common to all formats (:func:`check_nodes`);
-* :mod:`sins_core.record_formats`   our CSV (``.csv``) and its binary form (``.npz``);
-* :mod:`sins_core.record_psins`     the PSINS text (``.imu``) and MATLAB (``.mat``) records;
+* :mod:`sins_core.record_formats`   our CSV (``.csv``; the old Allan dialect read by the same
+  reader) and its binary form (``.npz``), units by :mod:`sins_core.units`;
+* :mod:`sins_core.record_psins`     the PSINS text (``.imu``) and MATLAB (``.mat``) records, the
+  latter through our own MATLAB 5 parser :mod:`sins_core.record_mat`;
 * :mod:`sins_core.record_bag`       ROS bags of ``sensor_msgs/Imu`` (``.bag``, rosbag2 directories,
   ``.mcap``, ``.db3``), read and written with ``rosbags``;
 * :mod:`sins_core.record_axes`      sensor -> body axes: bias, axis map, mounting rotation;
@@ -29,21 +32,23 @@ from .record_bag import BAG_AXES, STAMPS, is_bag, read_bag, write_bag
 from .record_formats import (
     AUX_COLUMNS,
     CHANNELS,
+    SI_UNITS,
     TIME_COLUMNS,
     TRUTH_PREFIX,
-    UNITS,
+    UNIT_EXAMPLES,
     read_csv,
     read_npz,
     write_csv,
     write_npz,
 )
-from .record_psins import read_mat, read_psins, read_psins_reference
+from .record_psins import FOGAVP_COLUMNS, read_mat, read_psins, read_psins_reference
 from .record_resample import INTERPOLATIONS, SNAP, Resampler
-from .record_type import ARCSEC, G_STANDARD, KINDS, MIN_NODES, Record, RecordError, check_nodes
+from .record_type import KINDS, MIN_NODES, Record, RecordError, check_nodes
 
 __all__ = [
-    "ARCSEC", "AUX_COLUMNS", "BAG_AXES", "CHANNELS", "FORMATS", "G_STANDARD", "INTERPOLATIONS", "KINDS", "MIN_NODES",
-    "SNAP", "STAMPS", "TIME_COLUMNS", "TRUTH_PREFIX", "UNITS", "Record", "RecordError", "Resampler", "check_nodes",
+    "AUX_COLUMNS", "BAG_AXES", "CHANNELS", "FOGAVP_COLUMNS", "FORMATS", "INTERPOLATIONS", "KINDS", "MIN_NODES",
+    "SI_UNITS", "SNAP", "STAMPS", "TIME_COLUMNS", "TRUTH_PREFIX", "UNIT_EXAMPLES", "Record", "RecordError",
+    "Resampler", "check_nodes",
     "is_bag", "parse_axis_map", "read_bag", "read_csv", "read_mat", "read_npz", "read_psins", "read_psins_reference",
     "read_record", "rotvec_matrix", "to_body", "write_bag", "write_csv", "write_npz",
 ]

@@ -326,3 +326,71 @@ def test_gap_start_and_end_errors():
     held.check_span(0.0, 1.0)
     assert np.all(held.rates([0.5]) == 1.0)
     assert np.allclose(held.increments([0.2], [0.3]), 0.1)
+
+
+# ---- one reader per format ---------------------------------------------------------------------
+
+def test_csv_units_go_through_the_one_unit_parser(tmp_path):
+    """Any unit of a column's quantity (mg, deg/min, mrad are in no table of the reader), with the
+    factor of an independent computation; a unit of another quantity is refused naming the column."""
+    f = tmp_path / "u.csv"
+    head = "t[s],gyro_x[deg/min],gyro_y[deg/h],gyro_z[rad/s],accel_x[mg],accel_y[g],accel_z[m/s^2]\n"
+    f.write_text(head + "".join(f"{k * 0.1!r},1,1,1,1,1,1\n" for k in range(6)))
+    rate = records.read_record(f).rate[0]
+    np.testing.assert_allclose(rate, [math.pi / 180 / 60, math.pi / 180 / 3600, 1.0, 9.80665e-3, 9.80665, 1.0],
+                               rtol=1e-15)
+    f.write_text(head.replace("deg/min", "m/s") + "0,1,1,1,1,1,1\n")
+    with pytest.raises(RecordError, match=r"u.csv: line 1, column 'gyro_x': unit 'm/s' is not a gyro rate unit "
+                                          r"\(units of rad/s"):
+        records.read_record(f)
+
+
+def test_the_old_allan_dialect_is_read_by_the_same_reader(tmp_path):
+    """t_s, gx[...], dthx[...] through read_csv: renamed columns, the channels it has as its
+    '# channels' line, a deprecation note; the values those of the same record in this dialect."""
+    t = (0.01 * np.arange(1, 21)).tolist()
+    old = tmp_path / "old.csv"
+    old.write_text("t_s,dthx[arcsec],dvy[m/s]\n" + "".join(f"{v!r},2,0.5\n" for v in t))
+    rec = records.read_record(old)
+    assert rec.kind == "increment" and rec.meta["channels"] == "gyro_x,accel_y"
+    assert any("deprecated" in n for n in rec.notes)
+    np.testing.assert_array_equal(rec.t, t)
+    np.testing.assert_allclose(rec.incr[:, 0], 2 * math.pi / 180 / 3600, rtol=1e-15)
+    np.testing.assert_array_equal(rec.incr[:, 4], 0.5)
+    np.testing.assert_array_equal(rec.incr[:, [1, 2, 3, 5]], 0.0)
+    old.write_text("t_s,gx[rad/s],dthy\n" + "".join(f"{v!r},1,2\n" for v in t))
+    with pytest.raises(RecordError, match=r"old.csv: line 1, column 'dthy': column 'dthy' has no unit"):
+        records.read_record(old)
+
+
+def test_no_source_reads_a_mat_file_with_scipy():
+    """scipy.io.loadmat's compiled reader crashes the process on some corrupt files: no source
+    imports scipy.io, every .mat goes through sins_core.record_mat (tests may still use loadmat as
+    the independent reference)."""
+    import ast  # noqa: PLC0415 - only this test parses the sources
+
+    from repo_paths import SRC  # noqa: PLC0415 - only this test needs the source folder
+
+    def scipy_io(node) -> bool:
+        if isinstance(node, ast.Import):
+            return any(a.name.startswith("scipy.io") for a in node.names)
+        if isinstance(node, ast.ImportFrom) and node.module:
+            return node.module.startswith("scipy.io") or (node.module == "scipy" and
+                                                          any(a.name == "io" for a in node.names))
+        return isinstance(node, ast.Attribute) and node.attr == "loadmat"
+
+    users = sorted({p.relative_to(SRC).as_posix() for p in SRC.rglob("*.py")
+                    for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))) if scipy_io(node)})
+    assert users == [], users
+    assert scipy_io(ast.parse("from scipy.io import loadmat").body[0])   # the test can fail
+    assert scipy_io(ast.parse("from scipy import io").body[0]) and scipy_io(ast.parse("import scipy.io").body[0])
+
+
+def test_psins_reference_columns_are_loadmats(tmp_path):
+    from scipy.io import loadmat  # noqa: PLC0415 - scipy.io (0.8 s) only when a .mat file is read
+
+    ref = records.read_psins_reference(MEMS)
+    want = np.asarray(loadmat(str(MEMS))["fogavp"], float)
+    assert tuple(ref) == records.FOGAVP_COLUMNS
+    for i, k in enumerate(records.FOGAVP_COLUMNS):
+        np.testing.assert_array_equal(ref[k], want[:, i])

@@ -14,7 +14,7 @@ from sins_fmu.noise.analysis import analyse_record
 from sins_fmu.noise.fit import fit_allan
 from sins_fmu.noise.imu_ssv import imu_parameters, read_imu_ssv, write_imu_ssv
 from sins_fmu.noise.plots import plot_allan, plot_synth_vs_record
-from sins_fmu.noise.records import ARCSEC, ImuRecord, read_csv, read_psins, read_record
+from sins_fmu.noise.records import ImuRecord, read_record
 from sins_fmu.noise.result import agreement_tolerance
 from sins_fmu.noise.synthesis import synthesized_curves
 from sins_fmu.noise.tilt import tilt_coherence
@@ -25,7 +25,7 @@ QUIET = (600.0, 1500.0)
 @pytest.fixture(scope="module")
 def lasergyro():
     """The real record, read once for this module."""
-    return read_psins(LASERGYRO)
+    return read_record(LASERGYRO)
 
 
 @pytest.fixture(scope="module")
@@ -295,6 +295,9 @@ def test_full_record_short_taus_flagged_as_motion(lasergyro):
 
 
 # ------------------------------------------------------------------------------- readers
+RAD_PER_ARCSEC_REF = math.pi / 180.0 / 3600.0   # independent of sins_core.units
+
+
 def _write(path, text):
     path.write_text(text)
     return path
@@ -305,15 +308,24 @@ def _csv(tmp_path, header, rows, name="rec.csv"):
     return _write(tmp_path / name, "\n".join(lines) + "\n")
 
 
-def test_read_csv_converts_units(tmp_path):
+def test_old_dialect_is_read_by_the_one_csv_reader(tmp_path):
+    """An old-dialect Allan CSV (t_s, gx[deg/h], ay[m/s2]) goes through sins_core's CSV reader:
+    the columns it has are its channels, in SI, with the deprecation note; its increments (dthy
+    [arcsec], dvz) are the mean rates over each interval, the first row's interval unused."""
     n = 40
-    rows = [[f"{0.01 * (k + 1):.2f}", "3600", "2", "9.81", "0.0981"] for k in range(n)]
-    rec = read_csv(_csv(tmp_path, "t_s,gx[deg/h],dthy[arcsec],ay[m/s2],dvz[m/s]", rows))
+    rates = _csv(tmp_path, "t_s,gx[deg/h],ay[m/s2]", [[f"{0.01 * (k + 1):.2f}", "3600", "9.81"] for k in range(n)])
+    notes = []
+    rec = read_record(rates, notes=notes)
     assert rec.dt_s == pytest.approx(0.01) and len(rec.t_s) == n
-    assert list(rec.channels) == ["gyro_x", "gyro_y", "accel_y", "accel_z"]
-    np.testing.assert_allclose(rec.channels["gyro_x"], math.radians(1.0))
-    np.testing.assert_allclose(rec.channels["gyro_y"], 2 * ARCSEC / 0.01)
-    np.testing.assert_allclose(rec.channels["accel_y"], 9.81)
+    assert list(rec.channels) == ["gyro_x", "accel_y"]
+    np.testing.assert_allclose(rec.channels["gyro_x"], math.radians(1.0), rtol=1e-15)
+    np.testing.assert_allclose(rec.channels["accel_y"], 9.81, rtol=1e-15)
+    assert any("deprecated" in x and str(rates) in x for x in notes)
+    incr = _csv(tmp_path, "t_s,dthy[arcsec],dvz[m/s]", [[f"{0.01 * (k + 1):.2f}", "2", "0.0981"] for k in range(n)],
+                name="incr.csv")
+    rec = read_record(incr)
+    assert list(rec.channels) == ["gyro_y", "accel_z"] and len(rec.t_s) == n - 1
+    np.testing.assert_allclose(rec.channels["gyro_y"], 2 * RAD_PER_ARCSEC_REF / 0.01, rtol=1e-12)
     np.testing.assert_allclose(rec.channels["accel_z"], 9.81, rtol=1e-12)
 
 
@@ -327,8 +339,8 @@ PSINS_HEAD = """% PSINS-format SIMU log file
 
 def test_read_psins_axes_and_scales(tmp_path):
     rows = "\n".join("1 2 3 4 5 80" for _ in range(20))
-    rec = read_psins(_write(tmp_path / "s.imu", PSINS_HEAD + rows + "\n"))
-    a = 0.1 * ARCSEC / 0.01
+    rec = read_record(_write(tmp_path / "s.imu", PSINS_HEAD + rows + "\n"))
+    a = 0.1 * RAD_PER_ARCSEC_REF / 0.01
     v = 125e-6 * 9.780327 / 0.01
     # ours x = file y, ours y = file z, ours z = file x
     assert rec.channels["gyro_x"][0] == pytest.approx(2 * a)
@@ -337,7 +349,8 @@ def test_read_psins_axes_and_scales(tmp_path):
     assert rec.channels["accel_x"][0] == pytest.approx(5 * v)
     assert rec.channels["accel_y"][0] == pytest.approx(80 * v)       # up: +g
     assert rec.channels["accel_z"][0] == pytest.approx(4 * v)
-    assert rec.quantization["gyro_x"] == pytest.approx(0.1 * ARCSEC)
+    assert rec.quantization["gyro_x"] == pytest.approx(0.1 * RAD_PER_ARCSEC_REF)
+    assert rec.quantization["accel_y"] == pytest.approx(125e-6 * 9.780327)
     assert rec.t_s[0] == pytest.approx(0.01) and rec.first_line == 6
 
 
@@ -351,57 +364,59 @@ def _bad(rows, k, value):
 
 
 @pytest.mark.parametrize("header, rows, match", [
-    ("t_s,gx[rad/s]", _bad(GOOD_ROWS, 5, ["0.06", "nan"]), r"line 7: column 'gx\[rad/s\]': "
-                                                           r"value 'nan' is not finite"),
-    ("t_s,gx[rad/s]", _bad(GOOD_ROWS, 5, ["0.06", "abc"]), r"line 7: .*'abc' is not a number"),
-    ("t_s,gx[rad/s]", _bad(GOOD_ROWS, 5, ["0.05", "1e-5"]), r"line 7: duplicated time"),
-    ("t_s,gx[rad/s]", _bad(GOOD_ROWS, 5, ["0.04", "1e-5"]), r"line 7: non-monotonic"),
+    ("t_s,gx[rad/s]", _bad(GOOD_ROWS, 5, ["0.06", "nan"]), r"line 7, column 'gx\[rad/s\]': value 'nan' is not finite"),
+    ("t_s,gx[rad/s]", _bad(GOOD_ROWS, 5, ["0.06", "abc"]), r"line 7, column 'gx\[rad/s\]': 'abc' is not a number"),
+    ("t_s,gx[rad/s]", _bad(GOOD_ROWS, 5, ["0.05", "1e-5"]), r"line 7, column 't': time stamp 0.05 s is duplicated"),
+    ("t_s,gx[rad/s]", _bad(GOOD_ROWS, 5, ["0.04", "1e-5"]), r"line 7, column 't': .* is decreasing"),
     ("t_s,gx[rad/s]", _bad(GOOD_ROWS, 5, ["0.0605", "1e-5"]), r"line 7: non-uniform sampling"),
     ("t_s,gx[rad/s]", _bad(GOOD_ROWS, 5, ["0.06"]), r"line 7: 1 fields, the header has 2"),
-    ("t_s,foo[rad/s]", GOOD_ROWS, r"line 1: unknown column 'foo'"),
-    ("t_s,gx[furlong/s]", GOOD_ROWS, r"line 1: unknown unit 'furlong/s' for column 'gx'"),
-    ("t_s,gx", GOOD_ROWS, r"line 1: column 'gx': expected name\[unit\]"),
-    ("time,gx[rad/s]", GOOD_ROWS, r"line 1: no time column 't_s'"),
-    ("t_s,gx[rad/s],dthx[rad]", [r + ["1e-7"] for r in GOOD_ROWS], r"same channel gyro_x"),
+    ("t_s,foo[rad/s]", GOOD_ROWS, r"line 1, column 'foo': unknown column 'foo' .*old Allan dialect: t_s, gx"),
+    ("t_s,gx[furlong/s]", GOOD_ROWS, r"line 1, column 'gx': unit 'furlong/s' is not a gyro rate unit"),
+    ("t_s,gx[m/s]", GOOD_ROWS, r"line 1, column 'gx': unit 'm/s' is not a gyro rate unit \(units of rad/s"),
+    ("t_s,gx", GOOD_ROWS, r"line 1, column 'gx': column 'gx' has no unit"),
+    ("t_s,gx[rad/s],gy[deg/s]", [r + ["1e-7"] for r in GOOD_ROWS[:3]], r"3 sample\(s\), at least 4"),
     ("t_s,gx[rad/s]", GOOD_ROWS[:5], r"5 samples; at least 16"),
 ])
 def test_bad_csv_raises_naming_file_line_value(tmp_path, header, rows, match):
     path = _csv(tmp_path, header, rows)
     with pytest.raises(InputError, match=match) as e:
-        read_csv(path)
-    assert str(path) in str(e.value)
+        read_record(path)
+    assert str(e.value).startswith(f"{path}: ") and "\n" not in str(e.value)
 
 
 @pytest.mark.parametrize("body, match", [
     ("1 2 3 4 5\n", r"line 6: 5 fields, expected 6"),
-    ("1 2 3 4 5 x\n", r"line 6: .*'x' is not a number"),
-    ("1 2 nan 4 5 6\n", r"line 6: field 3: value 'nan' is not finite"),
+    ("1 2 3 4 5 x\n", r"line 6, column 'dv_z': 'x' is not an integer count"),
+    ("1 2 nan 4 5 6\n", r"line 6, column 'dtheta_z': value 'nan' is not finite"),
 ])
 def test_bad_psins_raises(tmp_path, body, match):
     path = _write(tmp_path / "bad.imu", PSINS_HEAD + body + "1 2 3 4 5 6\n" * 20)
     with pytest.raises(InputError, match=match) as e:
-        read_psins(path)
+        read_record(path)
     assert str(path) in str(e.value)
 
 
 def test_bad_psins_header(tmp_path):
-    head = PSINS_HEAD.replace("9.780327", "98.0")
+    head = PSINS_HEAD.replace("10 9.780327", "0 9.780327")
     path = _write(tmp_path / "h.imu", head + "1 2 3 4 5 6\n" * 20)
-    with pytest.raises(InputError, match=r"line 4: gravity 98.0"):
-        read_psins(path)
+    with pytest.raises(InputError, match=r"h.imu: line 4: sampling interval 0.0 ms must be between"):
+        read_record(path)
 
 
 def test_too_few_samples_for_tau_range(tmp_path):
     rows = [[f"{0.01 * (k + 1):.2f}", f"{1e-5 * ((k * 7919) % 13 - 6)}"] for k in range(400)]
     path = _csv(tmp_path, "t_s,gx[rad/s]", rows)
-    rec = read_csv(path)
+    rec = read_record(path)
     with pytest.raises(InputError, match=r"rec.csv: 400 samples \(4 s\) are too few for "
                                          r"tau_max = 1 s: 8 clusters"):
         analyse_record(rec, tau_max=1.0)
     with pytest.raises(InputError, match=r"too few for tau = 2 s"):
         allan_deviation(rec.channels["gyro_x"], rec.rate_hz, [0.01, 2.0], source=str(path))
-    with pytest.raises(InputError, match=r"time window \[10.0, 20.0\] s holds 0 samples"):
+    with pytest.raises(InputError, match=r"time window \[10, 20\] s holds 0 samples"):
         rec.window(10.0, 20.0)
+    with pytest.raises(InputError, match=r"time window \[0, -5\] s holds 0 samples") as e:
+        rec.window(None, -5.0)   # the record's own start for the bound not given
+    assert "None" not in str(e.value)
 
 
 def test_fit_rejects_bad_curves():

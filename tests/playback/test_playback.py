@@ -266,6 +266,24 @@ def test_psins_attitude_conversion():
         assert vb[1] > 10 * abs(vb[0]) and vb[1] > 10 * abs(vb[2])
 
 
+def test_mems_parameters_read_by_our_mat_parser_are_loadmats():
+    """mems_parameters reads the .mat with the project's parser (sins_core.record_mat, not
+    scipy.io.loadmat): its values are those loadmat reads, bit for bit."""
+    from scipy.io import loadmat  # noqa: PLC0415 - scipy.io (0.8 s) only when a .mat file is read
+
+    m = loadmat(str(MEMS))
+    pitch, roll, yaw, ve, vn, vu, lat, lon, h, t = m["fogavp"][0]
+    d = mems_parameters(DATA, bias=True, mount=-1.0)
+    assert (d["Ins.lat0_rad"], d["Ins.lon0_rad"], d["Ins.alt0_m"]) == (lat, lon, h)
+    assert (d["Ins.v_north0_mps"], d["Ins.v_east0_mps"], d["Ins.v_up0_mps"]) == (vn, ve, vu)
+    assert d["ImuPlayback.time_offset_s"] == t
+    assert (d["Ins.psi0_rad"], d["Ins.theta0_rad"], d["Ins.gamma0_rad"]) == psins_to_euler_krylov(pitch, roll, yaw)
+    eb, db, mu = (np.ravel(m[k]) for k in ("eb0", "db0", "mu0"))
+    for i, a in enumerate("xyz"):
+        assert d[f"ImuPlayback.gyro_bias_{a}_radps"] == eb[i] and d[f"ImuPlayback.accel_bias_{a}_mps2"] == db[i]
+    assert [d[f"ImuPlayback.mount_{a}_rad"] for a in "xyz"] == [-mu[1], -mu[2], -mu[0]]   # PSINS y, z, x
+
+
 def test_mems_slice_bias_removal(real_ssp, tmp_path):
     """10 s of the car record from the FOG reference: removing the published biases cuts the
     position error against the reference (accelerometer bias 0.07 m/s^2: 3.5 m in 10 s) by more

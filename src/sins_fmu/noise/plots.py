@@ -8,42 +8,44 @@
 ``plot_synth_vs_record(...)``       synthesized gyro signals beside the recorded ones: 100 Hz
                                     samples over a minute and 1-s means over the whole stretch
                                     (the paper's figure 4)
-``make_lasergyro_figures(root)``    both Allan figures of docs/results.md from the quiet
+``allan_figure(fits, synth, ...)``  the figure of ``plot_allan``, not saved (its texts and
+                                    labels are tested)
+``make_lasergyro_figures(record, out_dir)``  both Allan figures of docs/results.md from the quiet
                                     stretch of the PSINS ``lasergyro.imu`` record:
-                                    ``docs/img/fig3_allan_lasergyro.png`` and
-                                    ``docs/img/fig4_synth_lasergyro.png``; by default the
+                                    ``out_dir/fig3_allan_lasergyro.png`` and
+                                    ``out_dir/fig4_synth_lasergyro.png``; by default the
                                     stated-range fit over ``FIGURE_FIT_RANGE`` (1-90 s) with
                                     ``FIGURE_REPS`` realizations (``fit_range=None``: the
                                     default noise-ceiling fit)
 
-``python -m sins_fmu.noise.plots ROOT [--fit-range LO:HI | --ceiling] [--reps R]`` redraws them
-(``main``).
+``python tools/allan_figures.py`` redraws the figures of docs/results.md into docs/img (nothing in
+this module writes into the repository by itself).
 
-Display units: gyros deg/h, accelerometers micro-g (1e-6 * 9.80665 m/s^2).  matplotlib is
-imported only when a figure is drawn: ``sins-fmu`` imports this module at start-up.
+Display units: gyros deg/h, accelerometers micro-g (1e-6 standard gravity), converted by the one
+unit parser (``sins_core.units``).  matplotlib is imported only when a figure is drawn: ``sins-fmu``
+imports this module at start-up.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from sins_core.noise import allan_variance_terms, synthesize
+from sins_core.units import si_factor
 
 from ..exceptions import InputError
 from ..fileio import atomic_path
 from .analysis import analyse_record
-from .records import read_psins
+from .records import read_record
 from .result import agreement_tolerance
 from .synthesis import SYNTH_REPS, synthesized_curves
 
-DEG_H = 180.0 / math.pi * 3600.0   # rad/s -> deg/h
-DEG_S = 180.0 / math.pi            # rad/s -> deg/s
-MICRO_G = 1.0 / 9.80665e-6         # m/s^2 -> micro-g
+DEG_H = 1.0 / si_factor("deg/h", "rad/s")     # rad/s -> deg/h
+DEG_S = 1.0 / si_factor("deg/s", "rad/s")     # rad/s -> deg/s
+MICRO_G = 1.0 / si_factor("ug", "m/s2")       # m/s^2 -> micro-g (1e-6 standard gravity)
 LASERGYRO_QUIET = (600.0, 1500.0)  # s: the quiet stretch of lasergyro.imu
 FIGURE_FIT_RANGE = (1.0, 90.0)     # s: the stated range of the figures of docs/results.md
 FIGURE_REPS = 64                   # synthesized realizations averaged in its figure 3
@@ -88,77 +90,68 @@ def _shade(ax, f, taus):
 
 
 def _ranges_text(ranges) -> str:
-    return ", ".join(f"{lo:.2g}–{hi:.3g}" if hi > lo else f"{lo:.2g}"
-                     for lo, hi in ranges) or "none"
+    """Tau ranges for a figure's text, with their unit; ``none`` (no unit) when there are none."""
+    text = ", ".join(f"{lo:.2g}–{hi:.3g}" if hi > lo else f"{lo:.2g}" for lo, hi in ranges)
+    return f"{text} s" if text else "none"
 
 
-def plot_allan(fits: dict, synth: dict | None, path, title: str = "", reps: int | None = None
-               ) -> Path:
-    """``fits``: ``{channel: FitResult}``; ``synth``: ``{channel: AllanCurve}`` of signals
-    synthesized from the fit (or None; ``reps`` realizations averaged, for the tolerance)."""
-    chans = list(fits)
-    ncols = min(3, len(chans))
-    nrows = int(math.ceil(len(chans) / ncols))
-    fig, axes = _figure(2 * nrows, ncols, (5.6 * ncols, 5.4 * nrows),
-                        height_ratios=[3.2, 1.25] * nrows)
-    for k in range(len(chans), nrows * ncols):
-        axes[2 * (k // ncols), k % ncols].set_visible(False)
-        axes[2 * (k // ncols) + 1, k % ncols].set_visible(False)
-    for n, ch in enumerate(chans):
-        ax, rx = axes[2 * (n // ncols), n % ncols], axes[2 * (n // ncols) + 1, n % ncols]
-        f = fits[ch]
-        k, unit = _scale(ch)
-        t = f.curve.taus
-        _shade(ax, f, t)
-        _shade(rx, f, t)
-        tt = np.geomspace(t[0], t[-1], 200)
-        terms = allan_variance_terms(f.coefs, tt)
-        ymin = np.min(f.curve.adev * k) / 6.0
-        for name, (label, color) in _TERM_STYLE.items():
-            if np.any(terms[name] > 0):
-                y = np.sqrt(terms[name]) * k
-                ax.plot(tt[y > ymin], y[y > ymin], "--", color=color, lw=1.1, label=label)
-        ax.plot(tt, np.sqrt(sum(terms.values())) * k, "-", color="tab:cyan", lw=1.3,
-                label="fitted model")
-        ax.errorbar(t, f.curve.adev * k, yerr=f.curve.err * k, fmt="o", ms=3.2, color="k",
-                    ecolor="0.45", elinewidth=0.8, label="recorded", zorder=3)
-        if synth and ch in synth:
-            s = synth[ch]
-            label = "synthesized" + (f" (mean of {reps})" if reps and reps > 1 else "")
-            ax.plot(s.taus, s.adev * k, "-", color="tab:orange", lw=2.0, label=label, zorder=4)
-            tol = agreement_tolerance(f.curve.adev, f.curve.err, reps)
-            rx.fill_between(t, 1 - tol, 1 + tol, color="tab:orange", alpha=0.18, lw=0,
-                            label="tolerance")
-            rx.plot(t, s.adev / f.curve.adev, "-o", ms=2.5, color="tab:orange", lw=1.2,
-                    label="synth. / rec.")
-        rx.plot(t, f.model_adev / f.curve.adev, "-", color="tab:cyan", lw=1.0,
-                label="model / rec.")
-        rx.axhline(1.0, color="k", lw=0.6)
+def _range_box(ax, rx, f) -> None:
+    """The box of a channel's noise- and motion-dominated taus (and its stated fit range)."""
+    box = (f"noise-dominated: {_ranges_text(f.noise_ranges())}\n"
+           f"motion-dominated: {_ranges_text(f.motion_ranges())}")
+    if getattr(f, "fit_range", None) is not None:
+        lo, hi = f.fitted_range()
+        box += f"\nfitted (empirical): {lo:.3g}–{hi:.3g} s"
+        if f.reached is not None and f.reached[0] > f.fit_range[0] * 1.3:
+            box += f" only (of {f.fit_range[0]:g}–{f.fit_range[1]:g} s)"
         for a in (ax, rx):
-            a.set_xscale("log")
-            a.grid(True, which="both", alpha=0.3)
-            a.set_xlim(t[0] / 1.3, t[-1] * 1.3)
-        ax.set_yscale("log")
-        ax.set_ylim(bottom=ymin)
-        ax.tick_params(labelbottom=False)
-        ax.set_title(ch, fontsize=11, fontweight="bold")
-        ax.set_ylabel(f"Allan deviation ({unit})")
-        rx.set_ylim(0.3, 1.9)
-        rx.set_ylabel("ratio")
-        rx.set_xlabel("tau (s)")
-        box = ("noise-dominated: " + _ranges_text(f.noise_ranges()) + " s\n"
-               "motion-dominated: " + _ranges_text(f.motion_ranges()) + " s")
-        if getattr(f, "fit_range", None) is not None:
-            lo, hi = f.fitted_range()
-            box += f"\nfitted (empirical): {lo:.3g}–{hi:.3g} s"
-            if f.reached is not None and f.reached[0] > f.fit_range[0] * 1.3:
-                box += f" only (of {f.fit_range[0]:g}–{f.fit_range[1]:g} s)"
-            for a in (ax, rx):
-                for x in (lo, hi):
-                    a.axvline(x, color="0.3", lw=0.8, ls=":", zorder=1)
-        ax.text(0.99, 0.98, box,
-                transform=ax.transAxes, ha="right", va="top", fontsize=7.2,
-                bbox=dict(boxstyle="round,pad=0.25", fc="white", ec="0.7", alpha=0.85))
+            for x in (lo, hi):
+                a.axvline(x, color="0.3", lw=0.8, ls=":", zorder=1)
+    ax.text(0.99, 0.98, box, transform=ax.transAxes, ha="right", va="top", fontsize=7.2,
+            bbox=dict(boxstyle="round,pad=0.25", fc="white", ec="0.7", alpha=0.85))
+
+
+def _draw_channel(ax, rx, ch: str, f, s, reps) -> None:
+    """One channel: its Allan deviation (``ax``: recorded, model and terms, synthesized ``s``)
+    and the ratios to the record (``rx``)."""
+    k, unit = _scale(ch)
+    t = f.curve.taus
+    _shade(ax, f, t)
+    _shade(rx, f, t)
+    tt = np.geomspace(t[0], t[-1], 200)
+    terms = allan_variance_terms(f.coefs, tt)
+    ymin = np.min(f.curve.adev * k) / 6.0
+    for name, (label, color) in _TERM_STYLE.items():
+        if np.any(terms[name] > 0):
+            y = np.sqrt(terms[name]) * k
+            ax.plot(tt[y > ymin], y[y > ymin], "--", color=color, lw=1.1, label=label)
+    ax.plot(tt, np.sqrt(sum(terms.values())) * k, "-", color="tab:cyan", lw=1.3, label="fitted model")
+    ax.errorbar(t, f.curve.adev * k, yerr=f.curve.err * k, fmt="o", ms=3.2, color="k",
+                ecolor="0.45", elinewidth=0.8, label="recorded", zorder=3)
+    if s is not None:
+        label = "synthesized" + (f" (mean of {reps})" if reps and reps > 1 else "")
+        ax.plot(s.taus, s.adev * k, "-", color="tab:orange", lw=2.0, label=label, zorder=4)
+        tol = agreement_tolerance(f.curve.adev, f.curve.err, reps)
+        rx.fill_between(t, 1 - tol, 1 + tol, color="tab:orange", alpha=0.18, lw=0, label="tolerance")
+        rx.plot(t, s.adev / f.curve.adev, "-o", ms=2.5, color="tab:orange", lw=1.2, label="synth. / rec.")
+    rx.plot(t, f.model_adev / f.curve.adev, "-", color="tab:cyan", lw=1.0, label="model / rec.")
+    rx.axhline(1.0, color="k", lw=0.6)
+    for a in (ax, rx):
+        a.set_xscale("log")
+        a.grid(True, which="both", alpha=0.3)
+        a.set_xlim(t[0] / 1.3, t[-1] * 1.3)
+    ax.set_yscale("log")
+    ax.set_ylim(bottom=ymin)
+    ax.tick_params(labelbottom=False)
+    ax.set_title(ch, fontsize=11, fontweight="bold")
+    ax.set_ylabel(f"Allan deviation ({unit})")
+    rx.set_ylim(0.3, 1.9)
+    rx.set_ylabel("ratio")
+    rx.set_xlabel("tau (s)")
+    _range_box(ax, rx, f)
+
+
+def _legend(fig, axes, fits) -> None:
     from matplotlib.patches import Patch  # noqa: PLC0415 - matplotlib (slow) only when drawing
 
     handles = {}
@@ -175,8 +168,32 @@ def plot_allan(fits: dict, synth: dict | None, path, title: str = "", reps: int 
     ncol = int(math.ceil(len(items) / 3))
     fig.legend([h for _, h in items], [lab for lab, _ in items], loc="outside lower center",
                ncol=ncol, fontsize=8.5, frameon=False)
+
+
+def allan_figure(fits: dict, synth: dict | None, title: str = "", reps: int | None = None):
+    """The figure of :func:`plot_allan` (a matplotlib Figure, not saved): one column per channel,
+    titled by the channel, under the figure's ``title``."""
+    chans = list(fits)
+    ncols = min(3, len(chans))
+    nrows = int(math.ceil(len(chans) / ncols))
+    fig, axes = _figure(2 * nrows, ncols, (5.6 * ncols, 5.4 * nrows), height_ratios=[3.2, 1.25] * nrows)
+    for k in range(len(chans), nrows * ncols):
+        axes[2 * (k // ncols), k % ncols].set_visible(False)
+        axes[2 * (k // ncols) + 1, k % ncols].set_visible(False)
+    for n, ch in enumerate(chans):
+        ax, rx = axes[2 * (n // ncols), n % ncols], axes[2 * (n // ncols) + 1, n % ncols]
+        _draw_channel(ax, rx, ch, fits[ch], (synth or {}).get(ch), reps)
+    _legend(fig, axes, fits)
     fig.suptitle(title, fontsize=11)
-    return _save(fig, path)
+    return fig
+
+
+def plot_allan(fits: dict, synth: dict | None, path, title: str = "", reps: int | None = None
+               ) -> Path:
+    """``fits``: ``{channel: FitResult}``; ``synth``: ``{channel: AllanCurve}`` of signals
+    synthesized from the fit (or None; ``reps`` realizations averaged, for the tolerance);
+    ``title``: the figure's (name the record there).  Saved as PNG at ``path``."""
+    return _save(allan_figure(fits, synth, title, reps), path)
 
 
 def plot_signals(t, signals: dict, path, title: str = "") -> Path:
@@ -256,16 +273,16 @@ def plot_synth_vs_record(t, synth: dict, recorded: dict, path, title: str = "",
 _DEFAULT = object()
 
 
-def make_lasergyro_figures(root, record=None, reps: int | None = None, seed: int = 0,
+def make_lasergyro_figures(record, out_dir, reps: int | None = None, seed: int = 0,
                            fit_range=_DEFAULT) -> dict:
     """The Allan figures 3 and 4 of docs/results.md from the quiet stretch (``LASERGYRO_QUIET``)
-    of ``record`` (default ``<root>/data/psins/lasergyro.imu``) ->
+    of ``record`` (the PSINS ``lasergyro.imu``), written into ``out_dir`` as
+    ``fig3_allan_lasergyro.png`` and ``fig4_synth_lasergyro.png`` ->
     ``{"fig3": path, "fig4": path, "fits": {channel: FitResult}, "synth": {...}}``.
     ``fit_range``: the stated-range fit (``sins_fmu.noise.stated_range``; default
     ``FIGURE_FIT_RANGE``, ``reps`` default ``FIGURE_REPS``); None: the default fit under the
     noise ceiling (``reps`` default ``SYNTH_REPS``)."""
-    root = Path(root).resolve()
-    record = Path(record) if record is not None else root / "data" / "psins" / "lasergyro.imu"
+    record, out_dir = Path(record), Path(out_dir)
     if not record.is_file():
         raise InputError(f"{record}: the PSINS record lasergyro.imu is not there")
     if fit_range is _DEFAULT:
@@ -273,7 +290,7 @@ def make_lasergyro_figures(root, record=None, reps: int | None = None, seed: int
     if reps is None:
         reps = SYNTH_REPS if fit_range is None else FIGURE_REPS
     reps = int(reps)
-    rec = read_psins(record).window(*LASERGYRO_QUIET)
+    rec = read_record(record).window(*LASERGYRO_QUIET)
     fits = analyse_record(rec, fit_range=fit_range)
     synth = synthesized_curves(fits, rec.rate_hz, len(rec.t_s), reps=reps, seed=seed)
     lo, hi = LASERGYRO_QUIET
@@ -284,44 +301,14 @@ def make_lasergyro_figures(root, record=None, reps: int | None = None, seed: int
                f"noise ceiling: an empirical description of the record there")
     title = (f"{record.name}, quiet stretch {lo:g}–{hi:g} s: recorded vs synthesized from the "
              f"fit (q fixed to the LSB; {how})")
-    fig3 = plot_allan(fits, synth, root / "docs" / "img" / "fig3_allan_lasergyro.png",
+    fig3 = plot_allan(fits, synth, out_dir / "fig3_allan_lasergyro.png",
                       title=title, reps=reps)
     gyros = [c for c in fits if c.startswith("gyro")]
     x = synthesize([fits[c].coefs for c in gyros], np.random.default_rng(seed), rec.dt_s,
                    len(rec.t_s)) / rec.dt_s
     fig4 = plot_synth_vs_record(
         rec.t_s, {c: x[:, i] for i, c in enumerate(gyros)}, {c: rec.channels[c] for c in gyros},
-        root / "docs" / "img" / "fig4_synth_lasergyro.png",
+        out_dir / "fig4_synth_lasergyro.png",
         title=f"gyro signals synthesized from the fit of {record.name} {lo:g}–{hi:g} s "
               f"(blue) and the recorded ones minus their mean (grey)")
     return {"fig3": fig3, "fig4": fig4, "fits": fits, "synth": synth}
-
-
-def main(argv=None) -> int:
-    """``python -m sins_fmu.noise.plots [ROOT] [--fit-range LO:HI | --ceiling] [--reps R]``:
-    redraw the Allan figures of docs/results.md (``make_lasergyro_figures``) under ROOT
-    (default the current folder) and print their paths and the fitted coefficients."""
-    p = argparse.ArgumentParser(prog="python -m sins_fmu.noise.plots",
-                                description="redraw the Allan figures 3 and 4 of "
-                                "docs/results.md")
-    p.add_argument("root", nargs="?", default=Path.cwd(), type=Path)
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--fit-range", default=None, metavar="LO:HI",
-                   help=f"stated fit range (s; default {FIGURE_FIT_RANGE[0]:g}:"
-                   f"{FIGURE_FIT_RANGE[1]:g})")
-    g.add_argument("--ceiling", action="store_true", help="the default fit under the noise "
-                   "ceiling instead of the stated-range fit")
-    p.add_argument("--reps", type=int, default=None, help="synthesized realizations")
-    a = p.parse_args(argv)
-    rng = None if a.ceiling else FIGURE_FIT_RANGE if a.fit_range is None else \
-        tuple(float(v) for v in a.fit_range.split(":"))
-    out = make_lasergyro_figures(a.root, reps=a.reps, fit_range=rng)
-    print(out["fig3"])
-    print(out["fig4"])
-    for ch, f in out["fits"].items():
-        print(ch, f.coefs, [n for n in f.notes if n.startswith("no sum")])
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

@@ -1,17 +1,18 @@
 """The datasheet figures of the sensor presets under ``ssp/imu/`` and their sources.
 
-``python -m sins_fmu.noise.presets [DIR]`` rewrites ``DIR/<name>.ssv`` (default ``ssp/imu``) from
-these figures with ``imu_spec.write_preset`` (the bias instabilities as ADEV minima, the
-correlation times chosen: ``floor.choose_t_c``).  ``paper.ssv`` is not written here: it holds
-the Imu FMU's defaults, the paper's sensors.  Each source names the document and the table the
+``write_presets(DIR)`` writes ``DIR/<name>.ssv`` from these figures with ``imu_spec.write_preset``
+(the bias instabilities as ADEV minima, the correlation times chosen: ``floor.choose_t_c``);
+``python tools/imu_presets.py`` rewrites ``ssp/imu`` with it.  ``paper.ssv`` is not written here:
+it holds the Imu FMU's defaults, the paper's sensors.  Each source names the document and the table the
 figures come from, and says which were read from a retrieved text and which are taken as quoted
 (docs/imu_spec.md, "Presets").
 """
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 from pathlib import Path
+
+from sins_core.units import G0_MPS2
 
 from .imu_spec import Datasheet, write_preset
 
@@ -31,7 +32,7 @@ PRESETS = (
            "that brochure by the NavToolkit documentation, hg9900_model); the brochure lists no velocity "
            "random walk: 0.03 m/s/sqrt(h) assumed (navigation-grade servo accelerometer class). Bias "
            "instabilities as ADEV minima; correlation times chosen by sins-fmu imu-spec"),
-    Preset("tactical_fog", Datasheet(arw=0.012, gyro_bi=0.05, vrw=0.12e-3 * 9.80665 * 60.0, accel_bi=0.05),
+    Preset("tactical_fog", Datasheet(arw=0.012, gyro_bi=0.05, vrw=0.12e-3 * G0_MPS2 * 60.0, accel_bi=0.05),
            "tactical-grade FOG IMU: KVH 1750 IMU datasheet, performance table: gyro bias instability "
            "0.05 deg/h, angle random walk 0.012 deg/sqrt(h); accelerometer bias instability 0.05 mg, velocity "
            "random walk 0.12 mg/sqrt(Hz) = 0.0706 m/s/sqrt(h) (as quoted by KVH; the datasheet text was not "
@@ -44,7 +45,7 @@ PRESETS = (
            "m/s/sqrt(h) (0.007 deg/s as quoted from the data sheet on the Analog Devices EngineerZone forum; "
            "the other figures as quoted by Analog Devices, the data sheet text was not retrieved here). In-run "
            "bias stability = ADEV minimum; correlation times chosen by sins-fmu imu-spec"),
-    Preset("consumer_mems", Datasheet(arw=0.005 * 60.0, gyro_bi=10.0, vrw=400e-6 * 9.80665 * 60.0, accel_bi=0.1),
+    Preset("consumer_mems", Datasheet(arw=0.005 * 60.0, gyro_bi=10.0, vrw=400e-6 * G0_MPS2 * 60.0, accel_bi=0.1),
            "consumer MEMS: InvenSense MPU-6000/MPU-6050 Product Specification PS-MPU-6000A-00 revision 3.4, "
            "section 6.1 (gyroscope rate noise spectral density 0.005 deg/s/sqrt(Hz) at 10 Hz = ARW 0.3 "
            "deg/sqrt(h)) and section 6.2 (accelerometer power spectral density 400 ug/sqrt(Hz) at 10 Hz = VRW "
@@ -57,8 +58,3 @@ def write_presets(directory) -> list:
     """Write every preset's SSV into ``directory``; -> the paths."""
     d = Path(directory)
     return [write_preset(d / f"{p.name}.ssv", p.figures, p.source, name=p.name) for p in PRESETS]
-
-
-if __name__ == "__main__":  # pragma: no cover - the maintainer's regeneration command
-    for path in write_presets(sys.argv[1] if len(sys.argv) > 1 else "ssp/imu"):
-        print(path)

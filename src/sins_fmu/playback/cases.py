@@ -1,11 +1,14 @@
 """The two real records of ``data/psins`` replayed through ``ssp/playback.ssp``.
 
-``python -m sins_fmu.playback.cases ssv [--data DIR]``   writes ``ssp/lasergyro_playback.ssv``,
-    ``ssp/mems_playback.ssv`` and ``ssp/mems_playback_bias.ssv`` (Ins initial conditions and
-    ImuPlayback settings, derived from the files' headers / reference as documented below);
-``python -m sins_fmu.playback.cases plots [--data DIR] [--results DIR]``  redraws
-    ``docs/img/playback_lasergyro.png`` and ``docs/img/playback_mems.png`` from the results of
-    the ``sins-fmu run`` commands in docs/playback.md.
+``write_ssvs(ssp_dir, data)``   writes ``lasergyro_playback.ssv``, ``mems_playback.ssv`` and
+    ``mems_playback_bias.ssv`` (Ins initial conditions and ImuPlayback settings, derived from the
+    files' headers / reference as documented below) into ``ssp_dir``;
+``plot_lasergyro(runs, png)``, ``plot_mems(runs, png)``  the figures of docs/playback.md from the
+    results of its ``sins-fmu run`` commands.
+
+``python tools/playback_cases.py ssv|plots`` writes them into ``ssp/`` and ``docs/img/`` (nothing
+in this module writes into the repository by itself). The records are read by the project's
+readers (``sins_core.records``: the ``.mat`` by its own MATLAB parser, never scipy.io.loadmat).
 
 Both run on WGS84 (``Ins.earth_model_id = 1``): the records come from the real Earth, and their
 positions (the header's, the FOG reference's) are geodetic; the reference trajectory is compared
@@ -18,14 +21,12 @@ n = (north, up, east), b = (forward, up, right), Euler-Krylov angles (docs/conve
 
 from __future__ import annotations
 
-import argparse
 import math
 from pathlib import Path
 
 import numpy as np
 
 from sins_core import earth, records
-from sins_core.records import read_psins_reference
 from sins_core.rotations import dcm_to_euler_krylov
 
 from ..cosim.results import load_result
@@ -33,8 +34,7 @@ from ..locations import default_root
 from ..plots import pyplot
 from ..ssp import write_ssv
 
-ROOT = default_root()  # the checkout (data/, docs/img/, ssp/), else the working folder
-DATA = ROOT / "data" / "psins"  # the PSINS records shipped in the repository (data/psins/README.md)
+DATA = default_root() / "data" / "psins"  # the PSINS records shipped with the kit (data/psins/README.md)
 
 # ENU -> (N, U, E) and PSINS body (R, F, U) -> ours (F, U, R)
 P_NAV = np.array([[0, 1, 0], [0, 0, 1], [1, 0, 0]], float)
@@ -85,12 +85,10 @@ def mems_parameters(data=DATA, bias: bool = False, mount: float = 0.0) -> dict:
     position, velocity, attitude; altitude aid from the reference height (record column).
     ``bias``: subtract the published eb0, db0; ``mount``: +1 / -1 applies +-mu0 as the mounting
     rotation (0: none)."""
-    from scipy.io import loadmat  # noqa: PLC0415 - scipy.io (0.8 s) only when a .mat file is read
-
     path = Path(data) / "transfer_align_fog_mems.mat"
-    mat = loadmat(str(path))
-    ref = np.asarray(mat["fogavp"], float)
-    pitch, roll, yaw, ve, vn, vu, lat, lon, h, t = ref[0]
+    meta = records.read_mat(path).meta
+    ref = records.read_psins_reference(path)
+    pitch, roll, yaw, ve, vn, vu, lat, lon, h, t = (ref[k][0] for k in records.FOGAVP_COLUMNS)
     psi, theta, gamma = psins_to_euler_krylov(pitch, roll, yaw)
     d = {"ImuPlayback.file": str(path), "ImuPlayback.time_offset_s": float(t),
          "ImuPlayback.alt_aid_code": 2,      # alt_aid = record, by its Integer twin (no String binding)
@@ -100,18 +98,28 @@ def mems_parameters(data=DATA, bias: bool = False, mount: float = 0.0) -> dict:
          "Ins.v_north0_mps": float(vn), "Ins.v_east0_mps": float(ve), "Ins.v_up0_mps": float(vu),
          "Ins.align_end_s": 0.0}
     if bias:
-        eb, db = np.asarray(mat["eb0"], float).ravel(), np.asarray(mat["db0"], float).ravel()
+        eb, db = _published(meta, path, "eb0"), _published(meta, path, "db0")
         for i, a in enumerate("xyz"):
             d[f"ImuPlayback.gyro_bias_{a}_radps"] = float(eb[i])
             d[f"ImuPlayback.accel_bias_{a}_mps2"] = float(db[i])
     if mount:
-        mu = np.asarray(mat["mu0"], float).ravel()
+        mu = _published(meta, path, "mu0")
         for a, v in zip("xyz", (mu[1], mu[2], mu[0])):  # PSINS (x, y, z) -> ours (y, z, x)
             d[f"ImuPlayback.mount_{a}_rad"] = float(mount * v)
     return d
 
 
-def write_ssvs(ssp_dir=ROOT / "ssp", data=DATA) -> list:
+def _published(meta: dict, path, name: str) -> list:
+    """The published estimate ``name`` (eb0, db0: biases; mu0: mounting angles; 3 values, PSINS
+    axes) of the MATLAB record's metadata."""
+    v = meta.get(name)
+    if v is None or len(v) != 3:
+        raise records.RecordError(f"{path}: no 3-vector {name!r} (the published estimate) in the record")
+    return [float(x) for x in v]
+
+
+def write_ssvs(ssp_dir, data=DATA) -> list:
+    """The parameter sets of the two records (module docstring) written into ``ssp_dir``."""
     ssp_dir = Path(ssp_dir)
     out = []
     for name, params in (("lasergyro_playback", lasergyro_parameters(data)),
@@ -170,7 +178,7 @@ def plot_lasergyro(runs: dict, out_png, align_end_s=380.0, header_yaw_deg=-90.6)
 def mems_reference(data=DATA):
     """The FOG reference in our conventions: t (simulation time), psi, theta, gamma, v_n, v_e,
     v_u, north, east (m from the start, :func:`local_north_east`)."""
-    ref = read_psins_reference(Path(data) / "transfer_align_fog_mems.mat")
+    ref = records.read_psins_reference(Path(data) / "transfer_align_fog_mems.mat")
     att = np.array([psins_to_euler_krylov(p, r, y) for p, r, y in zip(ref["pitch"], ref["roll"], ref["yaw"])])
     lat, lon, h = ref["lat"], ref["lon"], ref["h"]
     north, east = local_north_east(lat, lon, h, lat[0], lon[0], h[0])
@@ -246,26 +254,3 @@ def plot_mems(runs: dict, out_png, data=DATA):
     fig.savefig(out_png, dpi=100)
     plt.close(fig)
     return Path(out_png)
-
-
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sins_fmu.playback.cases")
-    p.add_argument("what", choices=("ssv", "plots"))
-    p.add_argument("--data", type=Path, default=DATA)
-    p.add_argument("--results", type=Path, default=Path("results"))
-    a = p.parse_args(argv)
-    if a.what == "ssv":
-        for f in write_ssvs(data=a.data):
-            print(f)
-        return 0
-    img = ROOT / "docs" / "img"
-    print(plot_lasergyro({"psi0 = header -90.6 deg": a.results / "lasergyro",
-                          "psi0 = -80.6 deg": a.results / "lasergyro_psi10"},
-                         img / "playback_lasergyro.png"))
-    print(plot_mems({"raw": a.results / "mems", "bias removed": a.results / "mems_bias"},
-                    img / "playback_mems.png", a.data))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
