@@ -194,28 +194,39 @@ def allan_fit(record_path, out_dir=None, *, t_start: float | None = None, t_end:
     Parameters
     ----------
     record_path : path-like
-        A record (CSV, npz, PSINS ``.imu``/``.mat``, ROS bag).
+        A record (CSV, npz, PSINS ``.imu``/``.mat``, ROS bag), as playback reads it.
     out_dir : path-like, optional
-        Folder for ``allan.json``, ``allan_table.csv`` and the plots. Default
-        ``results/allan_<record stem>``.
+        Folder for ``allan.json``, ``allan_<record stem>.csv`` (the curves, per tau) and the
+        plots ``allan_<record stem>.png``, ``synth_<record stem>.png``. Default
+        ``results/allan/<record stem>``.
     t_start, t_end : float, optional
         The static window of the record to analyse, s of record time.
     tau_min, tau_max : float, optional
-        Bounds of the fitted averaging times, s.
+        Bounds of the fitted averaging times and of the read-offs, s.
     plots : bool, optional
-        Write the Allan plots.
+        Write the plots (and synthesize noise from the fit for them).
 
     Returns
     -------
     dict
-        The contents of ``allan.json``: per channel the fitted coefficients (N, B, K, Q in SI
-        units: rad/s/sqrt(Hz) and m/s^2/sqrt(Hz) for N, ...), the datasheet read-offs, and the
-        range of averaging times that agrees.
+        The contents of ``allan.json``: ``"source"``, ``"rate_hz"``, ``"samples"`` and per channel
+        (``"channels"``: ``gyro_x`` ... ``accel_z``) the ``"unit"`` of its rate (rad/s, m/s^2),
+        the ``"fit"`` (N, B, K, Q, t_c and their ``*_sigma``, SI: N in unit sqrt(s), i.e.
+        rad/s/sqrt(Hz) or m/s^2/sqrt(Hz), B in unit, K in unit/sqrt(s), Q in unit s, t_c in s) and
+        the datasheet ``"readoff"`` (N at tau = 1 s, the Allan deviation minimum and its tau,
+        the IEEE 952 bias instability).
+
+    Raises
+    ------
+    sins_fmu.exceptions.InputError
+        Bad input, in one line naming the file: a record that cannot be read, or one that moves
+        so that no noise fit is possible (the message names the static window that fits, e.g.
+        ``--t-end 1000``, i.e. ``t_end=1000``).
     """
-    from .cli.allan import fit_record  # noqa: PLC0415 - light import of sins_fmu
+    from .noise.record_fit import fit_record  # noqa: PLC0415 - light import of sins_fmu
 
     return fit_record(record_path, out_dir, t_start=t_start, t_end=t_end, tau_min=tau_min, tau_max=tau_max,
-                      plots=plots)
+                      plots=plots).json
 
 
 def build(out=None, *, force: bool = False) -> dict:

@@ -12,12 +12,12 @@ from sins_core import records
 from sins_core.noise import AllanCoefficients, synthesize
 from sins_core.record_type import MAX_ABS_VALUE
 from sins_fmu.cli import main
-from sins_fmu.cli.allan import MAX_SYNTH_SAMPLES
 from sins_fmu.exceptions import InputError
 from sins_fmu.noise.adev import allan_deviation
 from sins_fmu.noise.imu_spec import Datasheet
 from sins_fmu.noise.imu_ssv import COEF_RANGES, write_imu_ssv
 from sins_fmu.noise.records import read_record
+from sins_fmu.noise.synthesis import MAX_SYNTH_SAMPLES
 from sins_fmu.ssp import write_ssv
 
 DEG = math.pi / 180.0
@@ -144,11 +144,12 @@ def test_messages_print_plain_numbers(tmp_path):
     old.write_text("t_s,gx[rad/s]\n" + "".join(f"{t!r},0.0\n" for t in rows))
     with pytest.raises(InputError) as e:
         read_record(old)
-    assert str(e.value) == f"{old}: line 9: duplicated time t_s = 0.06 after 0.06"
+    assert str(e.value) == (f"{old}: line 9, column 't': time stamp 0.06 s is duplicated: the previous one "
+                            "(line 8) is 0.06 s")
     rows = [0.01 * k for k in range(20)]
     rows[7] = 0.075
     old.write_text("t_s,gx[rad/s]\n" + "".join(f"{t!r},0.0\n" for t in rows))
-    with pytest.raises(InputError, match=r"line 9: non-uniform sampling: step 0\.01\d* s to t_s = 0\.075 ") as e:
+    with pytest.raises(InputError, match=r"line 9: non-uniform sampling: step 0\.01\d* s to t = 0\.075 s ") as e:
         read_record(old)
     assert "np." not in str(e.value)
     for kw, words in (({"arw": np.float64("nan")}, "datasheet figure arw = nan is not a finite number"),

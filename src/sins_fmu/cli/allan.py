@@ -3,9 +3,13 @@
 ``add_parser(subparsers)`` adds the ``allan`` command to ``sins_fmu.cli``, ``main_allan(args)``
 runs it (bad input raises ``InputError``: exit code 2, :mod:`sins_fmu.cli.exits`).
 
-``sins-fmu allan fit FILE [--format csv|psins] [--t-start S --t-end S] [--tau-min S --tau-max S]
-[--fit-range LO:HI] [--fit-q] [--empirical] [--reps R] [--ssv OUT.ssv] [--out DIR] [--seed N]
-[--no-plots]``
+The command parses and prints; the fit itself is the library's,
+``sins_fmu.noise.record_fit.fit_record`` (also ``sins_fmu.allan_fit``), and the synthesis
+``sins_fmu.noise.synthesis.synthesize_channels``.
+
+``sins-fmu allan fit FILE [--format csv|npz|psins|mat|bag] [--topic T --stamp header|receive]
+[--t-start S --t-end S] [--tau-min S --tau-max S] [--fit-range LO:HI] [--fit-q] [--empirical]
+[--reps R] [--ssv OUT.ssv] [--out DIR] [--seed N] [--no-plots]``
     prints the coefficients with 1-sigma uncertainties and, per channel, the tau ranges that are
     noise-dominated, fitted empirically but motion-dominated, motion-dominated and not
     reproduced, and where the model reproduces the record (``sins_fmu.noise.result``), then where
@@ -17,7 +21,9 @@ runs it (bad input raises ``InputError``: exit code 2, :mod:`sins_fmu.cli.exits`
     is fitted over the longest run it can, and the output says why); writes
     ``DIR/allan_<stem>.png`` (recorded vs synthesized, figure 3), ``DIR/synth_<stem>.png``
     (synthesized signals, figure 4), ``DIR/allan_<stem>.csv`` (the curves and the per-tau
-    classification) and optionally the Imu parameter set (SSV).
+    classification) and optionally the Imu parameter set (SSV).  A record that moves, so that
+    no noise fit is possible, is one error line naming the static window that fits, e.g.
+    ``give --t-end 1000``.
 Every fit also writes ``DIR/allan.json`` (``sins_fmu.noise.readoff.allan_json``): per channel
 the unit, the fitted N, B, K, Q, t_c with their ``*_sigma``, and the datasheet read-offs (N at
 tau = 1 s, the ADEV minimum and its tau, bias_instability = adev_min / 0.664; over the taus of
@@ -36,52 +42,39 @@ tau = 1 s, the ADEV minimum and its tau, bias_instability = adev_min / 0.664; ov
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from sins_core import records as playback_records
-from sins_core.noise import AllanCoefficients, synthesize
-from sins_core.record_type import MAX_ABS_VALUE
+from sins_core.noise import AllanCoefficients
+from sins_core.units import DEG_PER_RAD
 
 from ..exceptions import InputError
-from ..fileio import atomic_path, atomic_write_text
-from ..noise.analysis import analyse_record
-from ..noise.imu_ssv import check_coefficients, read_imu_ssv, write_imu_ssv
-from ..noise.plots import plot_allan, plot_signals
-from ..noise.readoff import allan_json, datasheet_lines
-from ..noise.records import CHANNELS, FORMATS, read_record
+from ..noise.imu_ssv import check_coefficients, read_imu_ssv
+from ..noise.plots import plot_signals
+from ..noise.readoff import SI_UNITS, datasheet_lines
+from ..noise.record_fit import RANGE_REPS, REPS, default_out_dir, fit_record
+from ..noise.records import CHANNELS, DT_RANGE_S, FORMATS
 from ..noise.result import agreement_tolerance
-from ..noise.synthesis import synthesized_curves
+from ..noise.synthesis import MAX_SYNTH_SAMPLES, synthesize_channels, write_increments_csv
+from .catalog import add
 from .exits import EXIT_OK, writable_dir, writable_file
 from .options import out_path
 
 _COEFS = ("N", "B", "t_c", "K", "Q", "q")
-_UNITS = {"gyro": {"N": "rad/sqrt(s)", "B": "rad/s", "t_c": "s", "K": "rad/s/sqrt(s)",
-                   "Q": "rad", "q": "rad"},
-          "accel": {"N": "m/s/sqrt(s)", "B": "m/s^2", "t_c": "s", "K": "m/s^2/sqrt(s)",
-                    "Q": "m/s", "q": "m/s"}}
+_UNITS = {sensor: {**units, "t_c": "s", "q": units["Q"]} for sensor, units in SI_UNITS.items()}
 _REASONS = {"shape": "no sum of noise terms has this shape",
             "tilt": "a tilt seen alike by gyros and accelerometers",
             "excess": "the record is above the noise model"}
 
-#: sampling intervals [s] of a record that ``allan fit`` analyses (a 1e308 ms or 1e-300 ms
-#: PSINS interval gives taus that overflow or vanish)
-DT_RANGE_S = (1e-9, 1e6)
-#: the most samples ``allan synth`` makes (--duration x --rate): 10^7 samples of six channels are
-#: 480 MB of increments and about 4 GB while the CSV is written; the synthesis takes ~30 us a step
-MAX_SYNTH_SAMPLES = 10_000_000
 #: the most synthesized realizations ``allan fit --reps`` averages
 MAX_REPS = 1024
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add ``allan`` (with ``fit`` and ``synth``) to an argparse subparsers object."""
-    a = subparsers.add_parser("allan", help="Allan-variance noise analysis: fit recorded IMU "
-                              "signals, synthesize noise from coefficients")
+    a = add(subparsers, "allan")
     sub = a.add_subparsers(dest="allan_command", metavar="ACTION")
     sub.required = True
     f = sub.add_parser("fit", help="fit N, B (t_c), K, Q to a recorded file")
@@ -111,7 +104,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    "at taus outside the fit (default: it stays below the record at every tau, "
                    "since motion only adds)")
     f.add_argument("--reps", type=_reps, default=None, metavar="R", help=f"synthesized (1 to {MAX_REPS}) "
-                   "realizations averaged for the comparison (default 16; 64 with "
+                   f"realizations averaged for the comparison (default {REPS}; {RANGE_REPS} with "
                    "--fit-range, whose minimax fits sit near the tolerance at 90 s)")
     f.add_argument("--ssv", type=Path, default=None, metavar="OUT.ssv",
                    help="write the fitted Imu noise parameters as an SSV")
@@ -207,64 +200,6 @@ def parse_coef_specs(specs) -> dict:
     return out
 
 
-def _bytes_text(n: float) -> str:
-    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"):
-        if n < 1024.0 or unit == "EiB":
-            return f"{n:.3g} {unit}"
-        n /= 1024.0
-    return f"{n:.3g} EiB"  # pragma: no cover - the loop returns
-
-
-def synthesize_channels(coefs: dict, rate_hz: float, duration_s: float, seed: int, record_range: bool = True):
-    """-> (t_s, ``{channel: increments}``) of noise for zero motion (``sins_core.noise``).
-    ``rate_hz`` within ``1 / DT_RANGE_S`` (the sampling intervals ``allan fit`` analyses),
-    ``duration_s`` up to ``MAX_ABS_VALUE`` (the time stamps the record readers take), at most
-    ``MAX_SYNTH_SAMPLES`` samples; with ``record_range`` the increments are checked against
-    ``MAX_ABS_VALUE`` before they are returned (a record the kit's own readers would refuse is
-    never written)."""
-    if not (math.isfinite(rate_hz) and rate_hz > 0 and DT_RANGE_S[0] <= 1.0 / rate_hz <= DT_RANGE_S[1]):
-        raise InputError(f"--rate {float(rate_hz)!r} Hz must be from {1.0 / DT_RANGE_S[1]:g} to "
-                         f"{1.0 / DT_RANGE_S[0]:g} Hz")
-    if not (math.isfinite(duration_s) and 0 < duration_s <= MAX_ABS_VALUE):
-        raise InputError(f"--duration {float(duration_s)!r} s must be > 0 and at most {MAX_ABS_VALUE:g} s")
-    samples = duration_s * rate_hz
-    if samples > MAX_SYNTH_SAMPLES + 0.5:
-        raise InputError(f"--duration {float(duration_s)!r} s at --rate {float(rate_hz)!r} Hz is {samples:.4g} "
-                         f"samples, whose increments alone would need {_bytes_text(samples * len(coefs) * 8.0)}: "
-                         f"at most {MAX_SYNTH_SAMPLES} samples (--duration x --rate)")
-    n = int(round(samples))
-    if n < 1:
-        raise InputError(f"--duration {float(duration_s)!r} s at --rate {float(rate_hz)!r} Hz gives no sample")
-    chans = list(coefs)
-    x = synthesize([coefs[c] for c in chans], np.random.default_rng(seed), 1.0 / rate_hz, n)
-    big = np.flatnonzero(~(np.abs(x) <= MAX_ABS_VALUE).all(axis=1)) if record_range else ()
-    if len(big):
-        k = int(big[0])
-        raise InputError(f"the synthesized increments reach {float(np.max(np.abs(x[k]))):g} at sample {k + 1}, "
-                         f"beyond the +-{MAX_ABS_VALUE:g} a record may hold: lower the coefficients or --duration")
-    t = np.arange(1, n + 1) / rate_hz
-    return t, {c: x[:, i] for i, c in enumerate(chans)}
-
-
-def write_increments_csv(path, t, increments: dict, t0: float | None = None) -> Path:
-    """The record of ``increments`` (``{channel: (n,) rad or m/s}`` over the intervals ending at
-    ``t``, the first starting at ``t0``, default one interval before ``t[0]``) in the playback CSV
-    dialect (module docstring; ``sins_core.records.write_csv``)."""
-    t = np.asarray(t, float)
-    if t0 is None:
-        t0 = t[0] - (t[1] - t[0] if len(t) > 1 else t[0])
-    incr = np.zeros((len(t) + 1, len(CHANNELS)))
-    for i, ch in enumerate(CHANNELS):
-        if ch in increments:
-            incr[1:, i] = increments[ch]
-    meta = {"kind": "increment", "source": "sins-fmu allan synth",
-            "channels": ",".join(c for c in CHANNELS if c in increments)}
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        playback_records.write_csv(tmp, np.concatenate([[t0], t]), incr=incr, meta=meta)
-    return path
-
-
 def _fmt(value, err) -> str:
     if err is None or not math.isfinite(err):
         return f"{value:.4g} (fixed)" if value else "0"
@@ -278,7 +213,7 @@ def _ranges(ranges) -> str:
 
 def _print_fits(rec, fits, fixed_q: bool, tau_min=None, tau_max=None) -> None:
     print(f"{rec.source}: {len(rec.t_s)} samples at {rec.rate_hz:g} Hz, "
-          f"t = {rec.t_s[0] - rec.dt_s:g} to {rec.t_s[-1]:g} s"
+          f"{rec.span_text()}"
           + ("; q fixed to the file's LSB" if fixed_q else ""))
     for ch, f in fits.items():
         kind = ch.split("_")[0]
@@ -295,9 +230,9 @@ def _print_fits(rec, fits, fixed_q: bool, tau_min=None, tau_max=None) -> None:
                 text = _fmt(v, e)
             print(f"  {k:<4}{text:<28} {u[k]}")
         if kind == "gyro":
-            print(f"  (N = {c.N * 180 / math.pi * 60:.3g} deg/sqrt(h), "
-                  f"B = {c.B * 180 / math.pi * 3600:.3g} deg/h, "
-                  f"Q = {c.Q * 180 / math.pi * 3600:.3g} arcsec)")
+            print(f"  (N = {c.N * DEG_PER_RAD * 60:.3g} deg/sqrt(h), "
+                  f"B = {c.B * DEG_PER_RAD * 3600:.3g} deg/h, "
+                  f"Q = {c.Q * DEG_PER_RAD * 3600:.3g} arcsec)")
         lo, hi = f.fitted_range()
         how = "" if f.fit_range is None else (
             ", weighted least squares" if f.estimator == "wls" else ", minimax") + \
@@ -347,92 +282,28 @@ def _why(f, mask) -> str:
     return f"  ({'; '.join(f'{k}: {_REASONS[k]}' for k in kinds)})" if kinds else ""
 
 
-def _write_table(path, fits, synth) -> Path:
-    lines = ["channel,tau_s,adev,adev_err,n_clusters,model_adev,synth_adev,tolerance,agree,"
-             "tilt_share,tilt_share_sigma,dominated,reason"]
-    for ch, f in fits.items():
-        s = synth.get(ch) if synth else None
-        for i, tau in enumerate(f.curve.taus):
-            sv = repr(float(s.adev[i])) if s is not None and i < len(s.adev) else ""
-            lines.append(",".join([ch, repr(float(tau)), repr(float(f.curve.adev[i])),
-                                   repr(float(f.curve.err[i])), str(int(f.curve.n_clusters[i])),
-                                   repr(float(f.model_adev[i])), sv, repr(float(f.tol[i])),
-                                   str(bool(f.agree[i])), _num(f.tilt_share[i]),
-                                   _num(f.tilt_sigma[i]),
-                                   "motion" if f.motion[i] else "noise", str(f.reason[i])]))
-    return atomic_write_text(path, "\n".join(lines) + "\n")
-
-
-def _num(x) -> str:
-    return repr(float(x)) if math.isfinite(x) else ""
-
-
-def _read_checked(path, fmt, topic="auto", stamp="header", notes=None):
-    """The record, with whatever its reader lets through (a csv field over the csv module's
-    limit, a RecursionError, ...) reported as bad input naming the file; then its sampling
-    interval and values checked for what the analysis needs."""
-    try:
-        rec = read_record(path, fmt, topic, stamp, notes)
-    except InputError:
-        raise
-    except (csv.Error, ValueError, ArithmeticError, RecursionError, MemoryError, UnicodeError) as e:
-        raise InputError(f"{path}: not a readable record ({type(e).__name__}: {str(e)[:200]})") from None
-    if not DT_RANGE_S[0] <= rec.dt_s <= DT_RANGE_S[1]:
-        raise InputError(f"{path}: sampling interval {float(rec.dt_s)!r} s is outside {DT_RANGE_S[0]:g} to "
-                         f"{DT_RANGE_S[1]:g} s")
-    for name, v in rec.channels.items():
-        if not np.all(np.isfinite(v)) or not np.all(np.isfinite(v * rec.dt_s)):
-            raise InputError(f"{path}: channel {name} holds a value that is not finite (NaN, inf or an overflow)")
-    return rec
-
-
 def _fit(args) -> int:
-    out = writable_dir("--out", args.out if args.out is not None
-                       else Path("results") / "allan" / args.file.stem)
+    """``allan fit``: check the outputs, fit (``sins_fmu.noise.record_fit.fit_record``), print the
+    report and the files written."""
+    out = writable_dir("--out", args.out if args.out is not None else default_out_dir(args.file))
     if args.ssv is not None:
         writable_file("--ssv", args.ssv)
-    notes = []
-    rec = _read_checked(args.file, args.format, args.topic, args.stamp, notes)
-    for note in notes:
+    result = fit_record(args.file, out, fmt=args.format, topic=args.topic, stamp=args.stamp,
+                        t_start=args.t_start, t_end=args.t_end, tau_min=args.tau_min, tau_max=args.tau_max,
+                        fit_range=args.fit_range, fit_q=args.fit_q, empirical=args.empirical, reps=args.reps,
+                        seed=args.seed, plots=not args.no_plots, ssv=args.ssv)
+    for note in result.notes:
         print(f"note: {note}")
-    if args.t_start is not None or args.t_end is not None:
-        rec = rec.window(args.t_start, args.t_end)
-    if args.fit_range is not None and (args.tau_min is not None or args.tau_max is not None
-                                       or args.empirical):
-        raise InputError("--fit-range LO:HI states the fitted taus and fits without the noise "
-                         "ceiling: do not combine it with --tau-min, --tau-max or --empirical")
-    try:
-        fits = analyse_record(rec, tau_min=args.tau_min, tau_max=args.tau_max,
-                              fix_known_quantization=not args.fit_q,
-                              noise_ceiling=not args.empirical, fit_range=args.fit_range)
-    except InputError:
-        raise
-    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as e:  # e.g. scipy's nnls on absurd values
-        raise InputError(f"{args.file}: the record cannot be analysed ({type(e).__name__}: {e})") from None
-    _print_fits(rec, fits, bool(rec.quantization) and not args.fit_q, args.tau_min, args.tau_max)
-    coefs = {ch: f.coefs for ch, f in fits.items()}
-    doc = {"source": str(args.file), "rate_hz": rec.rate_hz, "samples": len(rec.t_s),
-           **allan_json(fits, args.tau_min, args.tau_max)}
-    print(f"json     {atomic_write_text(out / 'allan.json', json.dumps(doc, indent=1) + chr(10))}")
-    if args.ssv is not None:
-        print(f"ssv      {write_imu_ssv(args.ssv, coefs)}")
-    synth = {}
-    if args.reps is None:
-        args.reps = 16 if args.fit_range is None else 64
-    if not args.no_plots:
-        synth = synthesized_curves(fits, rec.rate_hz, len(rec.t_s), reps=args.reps,
-                                   seed=args.seed)
-        _print_synth(fits, synth, args.reps)
-        stem = args.file.stem
-        path = plot_allan(fits, synth, out / f"allan_{stem}.png", title=stem, reps=args.reps)
-        print(f"figure   {path}")
-        t, inc = synthesize_channels(coefs, rec.rate_hz, min(rec.duration_s, 60.0, MAX_SYNTH_SAMPLES / rec.rate_hz),
-                                     args.seed, record_range=False)
-        rates = {c: v * rec.rate_hz for c, v in inc.items()}
-        path = plot_signals(t, rates, out / f"synth_{stem}.png",
-                            title=f"synthesized from the fit of {stem} (first 60 s)")
-        print(f"figure   {path}")
-    print(f"table    {_write_table(out / f'allan_{args.file.stem}.csv', fits, synth)}")
+    _print_fits(result.record, result.fits, result.fixed_q, args.tau_min, args.tau_max)
+    files = result.files
+    print(f"json     {files['json']}")
+    if "ssv" in files:
+        print(f"ssv      {files['ssv']}")
+    if result.synth:
+        _print_synth(result.fits, result.synth, result.reps)
+        print(f"figure   {files['allan_figure']}")
+        print(f"figure   {files['synth_figure']}")
+    print(f"table    {files['table']}")
     return EXIT_OK
 
 
@@ -456,3 +327,8 @@ def _synth(args) -> int:
 def main_allan(args) -> int:
     """Run ``allan fit`` / ``allan synth``; return the exit code."""
     return _fit(args) if args.allan_command == "fit" else _synth(args)
+
+
+def add_parsers(sub) -> None:
+    """Add the command to the subparsers ``sub`` (sins_fmu.cli builds it only when it is named)."""
+    add_parser(sub).set_defaults(func=main_allan)

@@ -51,6 +51,20 @@ from .wls import ERR_FLOOR, MIN_FIT_POINTS, PARAMS, fit_wls
 CEIL_SIGMAS = 1.0
 
 
+class MotionDominated(InputError):
+    """Too few taus of a channel's Allan curve pass the shape test for a noise fit: the record
+    moves (``sins_fmu.noise.record_fit`` then looks for the static part of the record)."""
+
+
+def _taus_text(taus, tau_min, tau_max) -> str:
+    """The taus a fit may use, for a message: the bounds given, else the curve's span."""
+    if tau_min is None and tau_max is None:
+        return f"of the curve ({taus[0]:.3g}-{taus[-1]:.3g} s)"
+    lo = f"{float(tau_min):g}" if tau_min is not None else f"{taus[0]:.3g}"
+    hi = f"{float(tau_max):g}" if tau_max is not None else f"{taus[-1]:.3g}"
+    return f"in {lo}-{hi} s"
+
+
 def _longest_run(mask: np.ndarray) -> np.ndarray:
     """The longest run of consecutive True in ``mask`` (the first of equal length)."""
     best, start, out = 0, None, np.zeros_like(mask)
@@ -147,9 +161,9 @@ def fit_allan(taus, adev, err, n_clusters=None, fix: dict | None = None,
                      f"left out of the fit and of the noise ceiling")
     candidates = in_range & ~shape & ~band
     if candidates.sum() < MIN_FIT_POINTS:
-        raise InputError(f"{what}: fewer than {MIN_FIT_POINTS} taus in [{tau_min}, {tau_max}] "
-                         f"s pass the shape test: the record is motion-dominated there and "
-                         f"no noise fit is possible")
+        raise MotionDominated(f"{what}: fewer than {MIN_FIT_POINTS} taus {_taus_text(taus, tau_min, tau_max)} "
+                              f"pass the shape test: the record is motion-dominated there and no noise fit "
+                              f"is possible")
     use = _longest_run(candidates)
     bound = (adev * (1.0 + np.maximum(ERR_FLOOR, CEIL_SIGMAS * err / adev))) ** 2
     ceiling = (taus[~band], bound[~band]) if noise_ceiling else None

@@ -4,6 +4,10 @@
 as long as the record, their Allan variances averaged; compare them with the record within
 ``result.agreement_tolerance(adev, err, reps)``.
 
+``synthesize_channels(coefs, rate, duration, seed)``: the increments of noise for zero motion per
+channel (``allan synth``, and the signals figure of ``allan fit``), within the ranges a record
+may hold; ``write_increments_csv(path, t, increments)`` writes them as a record.
+
 ``synthesize_vectorized(coefs, rng, H, n)``: the increments of ``sins_core.noise.synthesize``
 (stationary start) computed over whole blocks of steps instead of step by step: the same draws
 from ``rng`` in the same order, the same exact discretization (``sins_core.noise.discretize``)
@@ -17,14 +21,24 @@ to step and is not vectorized: ``q`` must be 0.
 
 from __future__ import annotations
 
+import math
+from pathlib import Path
+
 import numpy as np
 
+from sins_core import records as playback_records
 from sins_core.noise import discretize, new_state, synthesize
+from sins_core.record_type import MAX_ABS_VALUE
 
 from ..exceptions import InputError
+from ..fileio import atomic_path
 from .adev import AllanCurve, allan_deviation
+from .records import CHANNELS, DT_RANGE_S
 
 SYNTH_REPS = 16
+#: the most samples ``allan synth`` makes (--duration x --rate): 10^7 samples of six channels are
+#: 480 MB of increments and about 4 GB while the CSV is written; the synthesis takes ~30 us a step
+MAX_SYNTH_SAMPLES = 10_000_000
 
 
 def synthesized_curves(fits: dict, rate_hz: float, n_samples: int, reps: int = SYNTH_REPS,
@@ -85,3 +99,63 @@ def synthesize_vectorized(coefs, rng: np.random.Generator, H: float, n_samples: 
         out[start:start + m] = 0.0 + white + angle + gm_int + rrw_int + 0.0
         b, x, w = b_end[-1], x_end[-1], z[-1, 5]
     return out
+
+
+def _bytes_text(n: float) -> str:
+    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"):
+        if n < 1024.0 or unit == "EiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024.0
+    return f"{n:.3g} EiB"  # pragma: no cover - the loop returns
+
+
+def synthesize_channels(coefs: dict, rate_hz: float, duration_s: float, seed: int, record_range: bool = True):
+    """-> (t_s, ``{channel: increments}``) of noise for zero motion (``sins_core.noise``).
+    ``rate_hz`` within ``1 / DT_RANGE_S`` (the sampling intervals ``allan fit`` analyses),
+    ``duration_s`` up to ``MAX_ABS_VALUE`` (the time stamps the record readers take), at most
+    ``MAX_SYNTH_SAMPLES`` samples; with ``record_range`` the increments are checked against
+    ``MAX_ABS_VALUE`` before they are returned (a record the kit's own readers would refuse is
+    never written)."""
+    if not (math.isfinite(rate_hz) and rate_hz > 0 and DT_RANGE_S[0] <= 1.0 / rate_hz <= DT_RANGE_S[1]):
+        raise InputError(f"--rate {float(rate_hz)!r} Hz must be from {1.0 / DT_RANGE_S[1]:g} to "
+                         f"{1.0 / DT_RANGE_S[0]:g} Hz")
+    if not (math.isfinite(duration_s) and 0 < duration_s <= MAX_ABS_VALUE):
+        raise InputError(f"--duration {float(duration_s)!r} s must be > 0 and at most {MAX_ABS_VALUE:g} s")
+    samples = duration_s * rate_hz
+    if samples > MAX_SYNTH_SAMPLES + 0.5:
+        raise InputError(f"--duration {float(duration_s)!r} s at --rate {float(rate_hz)!r} Hz is {samples:.4g} "
+                         f"samples, whose increments alone would need {_bytes_text(samples * len(coefs) * 8.0)}: "
+                         f"at most {MAX_SYNTH_SAMPLES} samples (--duration x --rate)")
+    n = int(round(samples))
+    if n < 1:
+        raise InputError(f"--duration {float(duration_s)!r} s at --rate {float(rate_hz)!r} Hz gives no sample")
+    chans = list(coefs)
+    x = synthesize([coefs[c] for c in chans], np.random.default_rng(seed), 1.0 / rate_hz, n)
+    big = np.flatnonzero(~(np.abs(x) <= MAX_ABS_VALUE).all(axis=1)) if record_range else ()
+    if len(big):
+        k = int(big[0])
+        raise InputError(f"the synthesized increments reach {float(np.max(np.abs(x[k]))):g} at sample {k + 1}, "
+                         f"beyond the +-{MAX_ABS_VALUE:g} a record may hold: lower the coefficients or --duration")
+    t = np.arange(1, n + 1) / rate_hz
+    return t, {c: x[:, i] for i, c in enumerate(chans)}
+
+
+def write_increments_csv(path, t, increments: dict, t0: float | None = None) -> Path:
+    """The record of ``increments`` (``{channel: (n,) rad or m/s}`` over the intervals ending at
+    ``t``, the first starting at ``t0``, default one interval before ``t[0]``) in the CSV dialect
+    of docs/playback.md (``sins_core.records.write_csv``): ``# kind = increment``, a first node at
+    ``t0`` whose increments are unused, the channels not given written as zeros and left out of
+    the ``# channels =`` line."""
+    t = np.asarray(t, float)
+    if t0 is None:
+        t0 = t[0] - (t[1] - t[0] if len(t) > 1 else t[0])
+    incr = np.zeros((len(t) + 1, len(CHANNELS)))
+    for i, ch in enumerate(CHANNELS):
+        if ch in increments:
+            incr[1:, i] = increments[ch]
+    meta = {"kind": "increment", "source": "sins-fmu allan synth",
+            "channels": ",".join(c for c in CHANNELS if c in increments)}
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        playback_records.write_csv(tmp, np.concatenate([[t0], t]), incr=incr, meta=meta)
+    return path
