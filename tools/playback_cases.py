@@ -29,10 +29,13 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, default=None, help="output folder (default ssp/ or docs/img/)")
     a = p.parse_args(argv)
     if a.what == "ssv":
+        if a.out is not None:
+            a.out.mkdir(parents=True, exist_ok=True)
         for f in write_ssvs(a.out or ROOT / "ssp", data=a.data):
             print(f)
         return 0
     img = a.out or ROOT / "docs" / "img"
+    img.mkdir(parents=True, exist_ok=True)
     print(plot_lasergyro({"psi0 = header -90.6 deg": a.results / "lasergyro",
                           "psi0 = -80.6 deg": a.results / "lasergyro_psi10"},
                          img / "playback_lasergyro.png"))
