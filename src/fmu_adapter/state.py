@@ -6,12 +6,13 @@ In memory (fmi2GetFMUstate / fmi2SetFMUstate) a state is a deep copy. Serialized
 data-only format of :mod:`fmu_adapter.state_codec` (no pickle: the bytes of a state file may come
 from a stranger, and unpickling runs whatever code they name). Its header names the model (the
 class key), the build (the GUID of the FMU, ``resources/fmu_guid.txt``; empty outside a built FMU)
-and the bundled code (the bundle hash, :mod:`fmu_adapter.bundle`); all three must be this FMU's.
-The body must hold exactly the fields this class saves, the stores with this class's lengths and
-types, finite Reals where the state must be finite (parameters, outputs, locals; inputs may be
-anything: do_step checks them after a restore), finite times, and objects only of classes of
-:attr:`FmuStateMixin.STATE_CLASS_PACKAGES`; then the model's own
-:meth:`FmuStateMixin.check_restored_state` runs.
+and the bundled code (the bundle hash, :mod:`fmu_adapter.bundle`); all three must be this FMU's
+(two builds of one FMU in one process share its slave module, hence this class and its code: the
+states of either are accepted). The body must hold exactly the fields this class saves, the
+stores with this class's lengths and types, finite Reals where the state must be finite
+(parameters, outputs, locals; inputs may be anything: do_step checks them after a restore),
+finite times, and objects only of classes of :attr:`FmuStateMixin.STATE_CLASS_PACKAGES`; then
+the model's own :meth:`FmuStateMixin.check_restored_state` runs.
 
 A refused state never raises out of the class-level hook (pythonfmu's error path would drop
 references of an instance it cannot reach): ``_fmu_state_from_bytes`` returns a ``str`` naming the
@@ -25,6 +26,7 @@ import copy
 import importlib
 import math
 import sys
+import types
 from pathlib import Path
 
 import numpy as np
@@ -65,14 +67,15 @@ class FmuStateMixin:
     #: the packages whose classes may appear in a serialized state (a class of any other package is
     #: not written, and is refused when read)
     STATE_CLASS_PACKAGES: tuple = ("sins_core",)
-    #: the build this class was loaded from (its first instance's resources/fmu_guid.txt)
-    _state_build_id: str = ""
+    #: the builds (GUIDs) whose instances of this class were made in this process: usually one;
+    #: two builds of one FMU share its slave module, and with it this class and its code
+    _state_build_ids: frozenset = frozenset()
 
     def _note_build(self) -> None:
-        """Called by SpecSlave.__init__: remember the build (GUID) this class runs from."""
+        """Called by SpecSlave.__init__: the build (GUID) this instance was made from."""
         cls = type(self)
-        if "_state_build_id" not in vars(cls):
-            cls._state_build_id = build_id_of(getattr(self, "resources", None))
+        self._build_id = build_id_of(getattr(self, "resources", None))
+        cls._state_build_ids = cls._state_build_ids | {self._build_id}
 
     def _state_key(self) -> str:
         return self._state_key_of(type(self))
@@ -89,7 +92,7 @@ class FmuStateMixin:
             names = self._BASE_STATE + tuple(self.STATE_ATTRS)
             values = copy.deepcopy({n: self.__dict__.get(n, _Absent) for n in names})
             return {"magic": self._STATE_MAGIC, "class": self._state_key(),
-                    "build": type(self)._state_build_id, "values": values,
+                    "build": self._build_id, "values": values,
                     "packages": tuple(self.STATE_CLASS_PACKAGES)}
         except Exception as e:
             self._to_wrapper(e, "fmi2GetFMUstate: ")
@@ -162,19 +165,27 @@ class FmuStateMixin:
                                    + str(body, "utf-8", "replace")[:2000])
         if key != own_key:
             raise StateFormatError(f"FMU state of {key!r} cannot be restored into {own_key!r}")
-        if build != cls._state_build_id:
-            raise StateFormatError(f"FMU state of build {build or '(none: not a built FMU)'}, "
-                                   f"this FMU is build {cls._state_build_id or '(none: not a built FMU)'}")
+        if build not in cls._state_build_ids:
+            own = ", ".join(sorted(b or "(none: not a built FMU)" for b in cls._state_build_ids))
+            raise StateFormatError(f"FMU state of build {build or '(none: not a built FMU)'}, this FMU is build {own}")
         own_hash = _bundle_hash()
         if bundle_hash != own_hash:
             raise StateFormatError(f"FMU state of bundled code {bundle_hash[:16]!r}, this FMU runs "
                                    f"{own_hash[:16]!r}")
         packages = tuple(cls.STATE_CLASS_PACKAGES)
-        values = state_codec.decode(body, packages, base=len(data) - len(body))
+        values = state_codec.decode(body, packages, base=len(data) - len(body), roots=cls._code_namespaces())
         cls._check_values(values)
         cls.check_restored_state(values)
         return {"magic": cls._STATE_MAGIC, "class": own_key, "build": build, "values": values,
                 "packages": packages}
+
+    @classmethod
+    def _code_namespaces(cls) -> list:
+        """The module namespaces of this class's code, whose imports name the classes of its
+        states first (state_codec.loaded_modules; a module may be a copy sys.modules no longer
+        holds)."""
+        spaces = [f.__globals__ for k in cls.__mro__ for f in vars(k).values() if isinstance(f, types.FunctionType)]
+        return list({id(g): g for g in spaces}.values())
 
     @classmethod
     def check_restored_state(cls, values: dict) -> None:

@@ -33,7 +33,7 @@ A       ndarray: u8 dtype code (:data:`DTYPES`, numeric and bool only), u8 ndim 
 Z       numpy scalar: u8 dtype code + its bytes
 C       slice: three values (int or None)
 O       object: S-encoded ``module:qualname`` of a class in an allowed package (see
-        :func:`resolve_class`; the class is looked up in ``sys.modules``, never imported) and
+        :func:`resolve_class`; the class is looked up in loaded modules, never imported) and
         its attribute dict (M); rebuilt with ``object.__new__`` and the dict (or the class's
         own ``__setstate__``), never by calling the class
 G       numpy Generator: S bit-generator name (:data:`BIT_GENERATORS`), its ``state`` dict (M),
@@ -56,7 +56,8 @@ import hashlib
 import math
 import struct
 import sys
-from typing import Iterable
+import types
+from typing import Iterable, Optional
 
 import numpy as np
 
@@ -131,10 +132,32 @@ _TPFLAGS_HEAPTYPE = 1 << 9   # a class defined in Python (not in C)
 _PLAIN_METATYPES = (type, abc.ABCMeta)
 
 
-def resolve_class(ref: str, packages: Iterable[str]):
-    """The class named ``module:qualname`` if it may appear in a state; only modules already in
-    ``sys.modules`` are searched (nothing is imported), only attributes of the module's own
-    classes are followed. :class:`StateFormatError` otherwise."""
+def loaded_modules(roots: Iterable, packages: Iterable[str]) -> dict:
+    """``{name: module}`` of the modules of ``packages`` reachable from ``roots`` (modules or
+    module namespaces) through module attributes (what a slave's model module imports, directly or not), then of
+    ``sys.modules``. The slave's own come first: an in-process FMU build drops the submodules it
+    imported from sys.modules while the FMUs that imported them still use them. Nothing is
+    imported."""
+    packages = tuple(packages)
+    found = {}
+    todo = [vars(m) if isinstance(m, types.ModuleType) else m for m in roots if isinstance(m, (types.ModuleType, dict))]
+    while todo:
+        for v in list(todo.pop().values()):
+            if isinstance(v, types.ModuleType) and v.__name__.split(".")[0] in packages \
+                    and v.__name__ not in found:
+                found[v.__name__] = v
+                todo.append(vars(v))
+    for name, m in list(sys.modules.items()):
+        if isinstance(m, types.ModuleType) and name.split(".")[0] in packages and getattr(m, "__name__", "") == name:
+            found.setdefault(name, m)
+    return found
+
+
+def resolve_class(ref: str, packages: Iterable[str], modules: Optional[dict] = None):
+    """The class named ``module:qualname`` if it may appear in a state; only the loaded modules
+    ``modules`` (default: :func:`loaded_modules` of sys.modules) are searched, nothing is
+    imported, only attributes of the module and of its classes are followed.
+    :class:`StateFormatError` otherwise."""
     packages = tuple(packages)
     mod_name, sep, qual = ref.partition(":")
     if not sep or mod_name.split(".")[0] not in packages:
@@ -143,7 +166,7 @@ def resolve_class(ref: str, packages: Iterable[str]):
     names = [*mod_name.split("."), *parts]
     if not all(p.isidentifier() and not p.startswith("__") for p in names):
         raise StateFormatError(f"class {ref!r} is not a class name")
-    module = sys.modules.get(mod_name)
+    module = (loaded_modules((), packages) if modules is None else modules).get(mod_name)
     if module is None:
         raise StateFormatError(f"class {ref!r}: module {mod_name} is not loaded in this FMU")
     obj = module
@@ -343,10 +366,12 @@ def unpack(data) -> tuple:
 
 
 class _Decoder:
-    def __init__(self, data: memoryview, packages, base: int):
+    def __init__(self, data: memoryview, packages, base: int, roots=()):
         self.d, self.at, self.base = data, 0, base
         self.packages = tuple(packages)
         self.memo = []
+        self.roots = roots
+        self.modules = None      # loaded_modules, found at the first object
 
     def fail(self, msg):
         raise StateFormatError(f"byte {self.base + self.at}: {msg}")
@@ -510,8 +535,10 @@ class _Decoder:
 
     def _object(self, slot, depth):
         ref = self.text()
+        if self.modules is None:
+            self.modules = loaded_modules(self.roots, self.packages)
         try:
-            cls = resolve_class(ref, self.packages)
+            cls = resolve_class(ref, self.packages, self.modules)
         except StateFormatError as e:
             self.fail(str(e))
         obj = object.__new__(cls)
@@ -541,10 +568,11 @@ class _Decoder:
 _PENDING = object()
 
 
-def decode(body: memoryview, packages: Iterable[str], base: int = 0):
+def decode(body: memoryview, packages: Iterable[str], base: int = 0, roots=()):
     """The value encoded in ``body`` (all of it: trailing bytes are refused); ``base`` = the
-    body's offset in the whole state, for the messages."""
-    dec = _Decoder(body, packages, base)
+    body's offset in the whole state, for the messages; ``roots``: the modules whose imports
+    name the classes first (:func:`loaded_modules`)."""
+    dec = _Decoder(body, packages, base, roots)
     try:
         v = dec.value()
     except RecursionError:

@@ -59,8 +59,6 @@ def _child(code: str, *args, env=None, timeout=300) -> subprocess.CompletedProce
 # one process per FMU: every (folder, name) case in turn, printing the outputs after 3 steps
 _RUN_CASES = r'''
 import json, sys
-import sins_core.errors  # noqa: F401 - like every Python host of several FMUs (docs/other_tools.md)
-import fmu_adapter  # noqa: F401
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 fmu, cases = sys.argv[1], json.loads(sys.argv[2])
@@ -102,8 +100,6 @@ def test_awkward_folders_and_instance_names_in_fmpy(fmus, name, tmp_path):
 
 _SIMULATE = r'''
 import sys, tempfile
-import sins_core.errors  # noqa: F401
-import fmu_adapter  # noqa: F401
 import fmpy
 assert "ü" in tempfile.gettempdir(), tempfile.gettempdir()
 res = fmpy.simulate_fmu(sys.argv[1], stop_time=0.05, step_size=0.01, output_interval=0.01)
@@ -189,7 +185,6 @@ def test_awkward_folder_and_names_in_the_strict_c_host(fmus, host_exe, real_ssp,
 
 _BAD_INSTANTIATE = r'''
 import ctypes, sys
-import sins_core.errors  # noqa: F401
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, \
     fmi2CallbackFreeMemoryTYPE, calloc, free
@@ -227,8 +222,6 @@ def test_bad_names_and_resource_locations_are_errors_not_crashes(fmus, tmp_path)
 
 _FREE_TWICE = r'''
 import ctypes, sys
-import sins_core.errors  # noqa: F401
-import fmu_adapter  # noqa: F401
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2FMUstate, fmi2Real, fmi2ValueReference
 d = extract(sys.argv[1], unzipdir=sys.argv[2])

@@ -28,12 +28,13 @@ import uuid
 
 import numpy as np
 import pytest
+from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2FMUstate
 
 from fmu_adapter import bundle, state_codec
 from fmu_adapter.state_codec import StateFormatError, decode, encode, pack, seal, unpack
-from fmu_harness import Component, forget_stale_submodules
+from fmu_harness import Component, forget_stale_submodules, unzipped
 from sins_core import imu, noise, trajectory
 from sins_fmu.cosim import fmulog
 from sins_fmu.ssp import GUID_FILE
@@ -107,7 +108,7 @@ def test_objects_shared_values_generators_and_series():
     for _ in range(5):
         model.step_into(x, 0.01, y)
     value = {"g": g, "again": g, "x": arr, "y": arr, "series": series, "p": params, "model": model}
-    back = decode(memoryview(encode(value, PKG)), PKG)
+    back = decode(memoryview(encode(value, PKG)), PKG, roots=[globals()])
     assert back["g"] is back["again"] and back["x"] is back["y"] and back["x"] is not arr
     assert np.array_equal(back["g"].normal(size=50), g.normal(size=50))         # the same stream
     assert back["g"].bit_generator.seed_seq.state == g.bit_generator.seed_seq.state
@@ -257,10 +258,10 @@ def _instance_object(cls_name: str, instance_name: str):
     return found[0]
 
 
-def _reencode(blob: bytes, change=None, texts=None) -> bytes:
+def _reencode(blob: bytes, cls, change=None, texts=None) -> bytes:
     """``blob`` decoded, its saved fields changed by ``change(values)``, encoded and sealed again."""
     kind, old_texts, body = unpack(blob)
-    values = decode(body, PKG)
+    values = decode(body, PKG, roots=cls._code_namespaces())
     if change:
         change(values)
     return pack(kind, texts or old_texts, encode(values, PKG))
@@ -277,18 +278,18 @@ def _variants(blob: bytes, other_blob: bytes, cls) -> dict:
     def short_i(v):
         v["i"].append(1)
 
-    r_data = bytes(decode(body, PKG)["r"].data)
+    r_data = bytes(decode(body, PKG, roots=cls._code_namespaces())["r"].data)
     at = blob.index(r_data)
     bad_dims = bytearray(blob)   # before the data: tag, dtype code, ndim, its 1 dimension, byte count
     bad_dims[at - 16:at - 8] = struct.pack("<Q", 10 ** 6)
     return {
         "another model": (other_blob, "cannot be restored into"),
-        "another build": (_reencode(blob, texts=(key, str(uuid.uuid4()), bhash)), "FMU state of build"),
-        "another bundle": (_reencode(blob, texts=(key, build, "0" * 64)), "FMU state of bundled code"),
+        "another build": (_reencode(blob, cls, texts=(key, str(uuid.uuid4()), bhash)), "FMU state of build"),
+        "another bundle": (_reencode(blob, cls, texts=(key, build, "0" * 64)), "FMU state of bundled code"),
         "version": (seal(blob[:8] + struct.pack("<H", 7) + blob[10:]), "version 7"),
-        "nan output": (_reencode(blob, nan_output), "(must be finite)"),
-        "store length": (_reencode(blob, short_i), "field i"),
-        "field missing": (_reencode(blob, lambda v: v.pop("last_error")), "the saved fields are"),
+        "nan output": (_reencode(blob, cls, nan_output), "(must be finite)"),
+        "store length": (_reencode(blob, cls, short_i), "field i"),
+        "field missing": (_reencode(blob, cls, lambda v: v.pop("last_error")), "the saved fields are"),
         "truncated": (blob[:-1], "truncated, or trailing bytes"),
         "truncated and sealed": (pack(kind, (key, build, bhash), bytes(body)[:-5]), "refused: byte "),
         "trailing": (blob + b"N", "truncated, or trailing bytes"),
@@ -321,7 +322,8 @@ def test_refusals_through_fmpy_leave_the_instance_usable(real_fmus, name):
         st = b.fmu.getFMUstate()
         other_blob = b.fmu.serializeFMUstate(st)
         b.fmu.freeFMUstate(st)
-        assert unpack(blob)[1][1] == a.md.guid          # the build id is the FMU's GUID
+        # the build id is the GUID of the FMU this instance runs (its extracted modelDescription)
+        assert unpack(blob)[1][1] == read_model_description(unzipped(real_fmus[name])).guid
         reference = _run(a, 3, 20)                      # the run from the saved state on
         cls = type(_instance_object(a.md.coSimulation.modelIdentifier, f"fmt_{name}"))
         for case, (bad, message) in _variants(blob, other_blob, cls).items():

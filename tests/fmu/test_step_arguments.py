@@ -28,8 +28,6 @@ BAD = [(0.0, -0.01), (0.0, float("nan")), (0.0, float("inf")), (0.0, 1e12), (0.0
 
 _CHILD = r'''
 import json, math, sys, time
-import sins_core.errors  # noqa: F401
-import fmu_adapter  # noqa: F401
 from fmpy.fmi1 import FMICallException
 from fmu_harness import Component
 from sins_fmu.cosim import fmulog

@@ -16,6 +16,7 @@ continues bit for bit like the uninterrupted run:
 """
 from __future__ import annotations
 
+import gc
 import math
 import struct
 
@@ -45,9 +46,20 @@ def _run(c: Component, k0: int, n: int) -> np.ndarray:
     return np.array(rows)
 
 
+def _namespaces(c: Component) -> list:
+    """The code namespaces of the slave class running ``c`` (fmpy runs it in this process), for
+    decoding its states here (fmu_adapter.state_codec.loaded_modules)."""
+    found = {type(o) for o in gc.get_objects()
+             if type(o).__name__ == c.md.coSimulation.modelIdentifier and getattr(o, "instance_name", None)
+             == c.fmu.instanceName}
+    assert len(found) == 1, found
+    return found.pop()._code_namespaces()
+
+
 @pytest.fixture(scope="module")
 def fmus(real_fmus):
-    """{name: (component, valid blob, the N rows after it)}: one initialized instance per FMU."""
+    """{name: (component, valid blob, the N rows after it, code namespaces)}: one initialized
+    instance per FMU."""
     forget_stale_submodules()
     out, made = {}, []
     try:
@@ -59,7 +71,7 @@ def fmus(real_fmus):
             s = c.fmu.getFMUstate()
             blob = c.fmu.serializeFMUstate(s)
             c.fmu.freeFMUstate(s)
-            out[name] = (c, blob, _run(c, K0, N))
+            out[name] = (c, blob, _run(c, K0, N), _namespaces(c))
         yield out
     finally:
         for c in made:
@@ -82,7 +94,7 @@ def _refused_and_usable(c: Component, bad: bytes, blob: bytes, ref: np.ndarray) 
 @FUZZ
 @given(name=st.sampled_from(NAMES), ops=mutations)
 def test_fuzz_mutated_states_are_refused(fmus, name, ops):
-    c, blob, ref = fmus[name]
+    c, blob, ref, _ = fmus[name]
     bad = mutate(blob, ops)
     assume(bad != blob)
     _refused_and_usable(c, bad, blob, ref)
@@ -92,11 +104,11 @@ KINDS = ("truncate", "extend", "version", "model", "build", "bundle", "non-finit
          "field type", "array size", "tag", "count")
 
 
-def _sealed_defect(blob: bytes, kind: str, n: int, text: str) -> bytes:
+def _sealed_defect(blob: bytes, kind: str, n: int, text: str, roots) -> bytes:
     """``blob`` with the defect ``kind`` (of KINDS but non-finite), sealed: its digest fits."""
     fmt, (key, build, bhash), body = unpack(blob)
     body = bytes(body)
-    values = decode(memoryview(body), PKG)
+    values = decode(memoryview(body), PKG, roots=roots)
     if kind == "truncate":
         return pack(fmt, (key, build, bhash), body[:n % len(body)])
     if kind == "extend":
@@ -139,17 +151,17 @@ def _sealed_defect(blob: bytes, kind: str, n: int, text: str) -> bytes:
        x=st.sampled_from([math.nan, math.inf, -math.inf]),
        text=st.text(st.characters(blacklist_categories=("Cs",)), max_size=40))
 def test_fuzz_sealed_defects_are_refused(fmus, name, kind, n, x, text):
-    c, blob, ref = fmus[name]
+    c, blob, ref, roots = fmus[name]
     if kind == "non-finite":   # where a non-finite value is refused: every Real but the inputs
         reals = [v for v in c.md.modelVariables if v.type == "Real"]
         finite = [k for k, v in enumerate(reals) if v.causality != "input"]
-        values = decode(unpack(blob)[2], PKG)
+        values = decode(unpack(blob)[2], PKG, roots=roots)
         assume(np.isfinite(values["r"][finite]).all())
         r = values["r"]
         r[finite[n % len(finite)]] = x
         fmt, texts, _ = unpack(blob)
         bad = pack(fmt, texts, encode(values, PKG))
     else:
-        bad = _sealed_defect(blob, kind, n, text)
+        bad = _sealed_defect(blob, kind, n, text, roots)
     assume(bad != blob)
     _refused_and_usable(c, bad, blob, ref)
