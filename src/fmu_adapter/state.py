@@ -16,8 +16,9 @@ the model's own :meth:`FmuStateMixin.check_restored_state` runs.
 
 A refused state never raises out of the class-level hook (pythonfmu's error path would drop
 references of an instance it cannot reach): ``_fmu_state_from_bytes`` returns a ``str`` naming the
-problem instead of a state, which the C bootstrap turns into fmi2Error with the message logged
-(with pythonfmu's own binary, the fallback build, fmi2SetFMUstate then refuses it: fmi2Fatal).
+problem instead of a state (sins_compat.pythonfmu_wrapper.refused_state), which the C bootstrap
+turns into fmi2Error with the message logged (with pythonfmu's own binary, the fallback build,
+fmi2SetFMUstate then refuses it: fmi2Fatal).
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ import types
 from pathlib import Path
 
 import numpy as np
+
+from sins_compat import pythonfmu_wrapper
 
 from . import bundle, state_codec
 from .state_codec import Absent as _Absent
@@ -154,7 +157,8 @@ class FmuStateMixin:
             problem = str(e)
         except Exception as e:  # a defect the checks missed: still a refusal, never an exception
             problem = f"{type(e).__name__}: {e}"
-        return f"fmi2DeSerializeFMUstate: {cls.__name__}: {len(data)} bytes refused: {problem}"
+        return pythonfmu_wrapper.refused_state(
+            f"fmi2DeSerializeFMUstate: {cls.__name__}: {len(data)} bytes refused: {problem}")
 
     @classmethod
     def _decode_state(cls, data: bytes) -> dict:

@@ -24,7 +24,16 @@ the Python C-API symbols undefined (libpython must be in the global scope before
 it starts the interpreter only if none runs and finalizes only one it started, it does not call
 its own exported fmi2 functions, and its logger calls the host's with ``category = NULL`` and
 its text as the format with no arguments (``PyLogger::log``), which the bootstrap's logger
-replaces and escapes.
+replaces and escapes. The bootstrap also guards against what crashed hosts in this library (each
+read from its source and reproduced): its fmi2Instantiate only turns "%20" into a space and cuts
+"file://" from the resource location (so the bootstrap decodes the URI and hands it a plain
+``file://<path>``, refusing a path that itself contains "%20") and builds std::strings and Python
+strings from the name and location without checks (NULL and non-UTF-8 refused); its findClass
+returns NULL without a Python error when the slave script is missing and the constructor then
+calls PyObject_Call(NULL) (the folder is checked first); it frees components and FMU states
+without any check (registries of live ones); its fmi2SerializeFMUstate copies as many bytes as the
+host's size says, past its own (the size is checked); and its fmi2DeSerializeFMUstate keeps what
+the Python hook returns (a refusal is a str: :func:`sins_compat.pythonfmu_wrapper.refused_state`).
 """
 from __future__ import annotations
 

@@ -12,7 +12,13 @@ Read from pythonfmu 0.7.0's ``PySlaveInstance.cpp`` and checked against the ship
   instance, its class and its log queue, yet the wrapper keeps using them and drops them again in
   ``fmi2FreeInstance`` (:func:`keep_alive_for_fatal_path`);
 * the constructor inserts the resources folder at ``sys.path[0]`` as a new str it never releases
-  (``PyList_Insert(path, 0, PyUnicode_FromString(...))``) (:func:`release_leaked_path_entry`).
+  (``PyList_Insert(path, 0, PyUnicode_FromString(...))``) (:func:`release_leaked_path_entry`);
+* ``DeSerializeFMUstate`` calls the *class* attribute ``_fmu_state_from_bytes`` and keeps whatever
+  it returns as the fmi2FMUstate; an exception takes the fatal path above, which a class-level
+  hook cannot balance (it has no instance), and Python code cannot make fmi2Error at all. A
+  refused state is therefore returned as a str (:func:`refused_state`), which the C bootstrap of
+  sins-fmu FMUs recognises and turns into fmi2Error with the text logged
+  (sins_fmu/fmubuild/bootstrap/fmu_bootstrap.c, fmi2DeSerializeFMUstate).
 
 Each balancing function changes reference counts by hand, which is only right for exactly the
 wrapper whose errors it balances, so it refuses any pythonfmu but 0.7.0. :func:`require_wrapper`
@@ -41,6 +47,8 @@ REEXECUTION = ("pythonfmu 0.7.0's re-execution of the slave script in findClass 
 FATAL_PATH = ("pythonfmu 0.7.0's fatal path (handle_py_exception drops the instance, its class "
               "and its log queue once too often)")
 PATH_LEAK = "pythonfmu 0.7.0's leaked sys.path entry (one str per fmi2Instantiate)"
+STATE_REFUSAL = ("pythonfmu 0.7.0's fmi2DeSerializeFMUstate (the hook's return value becomes the "
+                 "fmi2FMUstate; an exception is fmi2Fatal on a path that drops references)")
 WRAPPER = ("pythonfmu 0.7.0's reference-count errors (the re-execution of the slave script in "
            "findClass, the fatal path's extra Py_DECREFs, the leaked sys.path entry)")
 
@@ -96,6 +104,14 @@ def answer_reexecution(module_globals: dict, module_locals: dict, stacklevel: in
     if sys.path and isinstance(sys.path[0], str):
         _INSERTED_PATH[threading.get_ident()] = sys.path[0]
     return True
+
+
+def refused_state(message: str) -> str:
+    """What ``_fmu_state_from_bytes`` returns instead of a state it refuses (module docstring):
+    a str, never a state, so fmi2SetFMUstate refuses it too where no bootstrap maps it (the
+    fallback build with pythonfmu's own binary: fmi2Fatal there). Changes no reference count and
+    raises nothing, so it needs no version check (a class-level hook must not raise)."""
+    return str(message)
 
 
 def original_during_reexecution(name: str, stacklevel: int = 1) -> Optional[object]:

@@ -38,6 +38,7 @@ from fmu_harness import Component, forget_stale_submodules, unzipped
 from sins_core import imu, noise, trajectory
 from sins_fmu.cosim import fmulog
 from sins_fmu.ssp import GUID_FILE
+from trajectory_fmu.trajectory_model import Trajectory
 
 PKG = ("sins_core",)
 NAMES = ("Trajectory", "Imu", "Ins", "ImuPlayback")
@@ -382,3 +383,13 @@ def test_a_host_buffer_smaller_than_the_state_is_an_error(real_fmus):
 
 def test_the_build_id_file_is_the_one_the_builder_writes():
     assert bundle.BUILD_ID_FILE == GUID_FILE
+
+
+def test_without_the_bootstrap_a_refusal_is_a_str_that_set_refuses():
+    """pythonfmu's own binary (the fallback build) hands the hook's str on as the state:
+    fmi2SetFMUstate then refuses it with the same message (fmi2Fatal there)."""
+    s = Trajectory(instance_name="direct")
+    got = Trajectory._fmu_state_from_bytes(b"junk")
+    assert isinstance(got, str) and "4 bytes: shorter than the 24-byte header" in got, got
+    with pytest.raises(Exception, match="shorter than the 24-byte header"):
+        s._set_fmu_state(got)
