@@ -69,6 +69,7 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variabil
 from sins_compat import pythonfmu_wrapper
 
 from .state import FmuStateMixin
+from .step_arguments import StepArgumentsMixin
 from .units import DISPLAY_UNITS, unit_exponents
 from .variables import PYFMU_TYPES, STORE, TYPES, param_problem
 
@@ -106,7 +107,7 @@ class FmuTypeError(FmuError, TypeError):
     """A get/set with a valueReference of another type."""
 
 
-class SpecSlave(FmuStateMixin, Fmi2Slave):
+class SpecSlave(FmuStateMixin, StepArgumentsMixin, Fmi2Slave):
     """Base class of the sins-fmu slaves (see the module docstring)."""
 
     DESCRIPTION: str = ""
@@ -117,15 +118,6 @@ class SpecSlave(FmuStateMixin, Fmi2Slave):
     #: False: a failed step returns fmi2Discard (instance stays usable; fmpy.simulate_fmu then
     #: silently ends the run early!). True: fmi2Fatal, which every master reports as a failure.
     STEP_ERRORS_FATAL: bool = False
-    #: the communication steps do_step accepts (refused before anything is computed, with
-    #: fmi2Discard and one logged line, the instance unchanged): a finite current time t; a finite
-    #: h > 0 (FMI 2.0) that advances t (t + h != t) and is at most MAX_STEP_S; and, for a model
-    #: with a Real parameter named SUBSTEP_PARAMETER (the Ins's max_step_s, its integrator's
-    #: largest step), at most MAX_SUBSTEPS of those steps (~1.6 us each: a doStep then returns
-    #: within seconds; a 1e12 s step of the Ins would never return)
-    MAX_STEP_S: float = 1.0e5
-    SUBSTEP_PARAMETER: Optional[str] = "max_step_s"
-    MAX_SUBSTEPS: float = 1.0e6
     #: True: on_step vouches for its outputs -- it returns True after writing only finite values,
     #: or raises before writing any (its kernels check them where that is cheap) -- so do_step
     #: neither backs up nor scans the outputs. False: do_step checks them after every step.
@@ -328,32 +320,6 @@ class SpecSlave(FmuStateMixin, Fmi2Slave):
         self._initialized = True
         self._set_memo = (None,)  # what may be set has changed
         self._max_h = self._step_limit()
-
-    def _step_limit(self) -> float:
-        """The largest communication step do_step accepts (see MAX_STEP_S)."""
-        limit = float(self.MAX_STEP_S)
-        name = self.SUBSTEP_PARAMETER
-        if name and name in self.IDX and self._SPEC[name].causality == "parameter":
-            h_int = self.value(name)
-            if math.isfinite(h_int) and h_int > 0.0:
-                limit = min(limit, self.MAX_SUBSTEPS * h_int)
-        return limit
-
-    def _step_arguments_refused(self, t, h) -> str:
-        """Why doStep(t, h) is refused before anything is computed (the checks of do_step)."""
-        where = f"doStep(t = {t!r} s, h = {h!r} s) refused: "
-        if not math.isfinite(t):
-            return where + "the current time t must be finite"
-        if not (math.isfinite(h) and h > 0.0):
-            return where + "the step h must be finite and > 0"
-        if not math.isfinite(t + h) or t + h == t:
-            return where + "t + h must be finite and later than t (h is below the resolution of t)"
-        limit = self._max_h
-        if limit < self.MAX_STEP_S:
-            name = self.SUBSTEP_PARAMETER
-            return (where + f"h exceeds the largest step of this FMU, {limit!r} s: at most "
-                    f"{self.MAX_SUBSTEPS:g} internal steps of {name} = {self.value(name)!r} s per doStep")
-        return where + f"h exceeds the largest step of this FMU, MAX_STEP_S = {limit!r} s"
 
     def do_step(self, current_time, step_size):
         # the per-step path: two flags, on_step, and the output check unless on_step vouches for
