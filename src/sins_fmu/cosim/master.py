@@ -20,6 +20,11 @@ observer's column): the rows before it are written, none with a non-finite value
 SIGINT/SIGTERM during a run set a flag (``interruptible``): the loop stops at the next block
 boundary (at most an output interval or 1000 steps), writes the rows so far and an
 ``"status": "interrupted"`` summary and raises ``Interrupted``.
+
+Each ``simulate`` is one ``_Run``: ``execute`` (start, the loop of blocks, the last rows) and two
+ends: ``finish`` for a run that finished, ``_end`` for every one that does not (non-finite value,
+failed call, signal). The instances are freed on the way out of ``execute``, whatever ended it;
+``_end`` then writes the complete rows, the summary and tells the observers, in one place.
 """
 
 from __future__ import annotations
@@ -186,176 +191,215 @@ def simulate(setup, out_dir, observers: Sequence = (), progress: bool = True,
     if stop is None:
         with interruptible() as own:
             return simulate(setup, out_dir, observers, progress, wall0, own, summary_order)
+    run = _Run(setup, Path(out_dir), observers, stop, _time.perf_counter() if wall0 is None else wall0,
+               summary_order)
+    with fmulog.collecting() as log:
+        run.execute(log, progress)
+    return run.finish()
 
-    out_dir = Path(out_dir)
-    wall0 = _time.perf_counter() if wall0 is None else wall0
-    h, t0, n_steps, every = setup.step, setup.t0, setup.n_steps, setup.record_every
-    instances: dict = {}
-    recorder = None
-    # t_rec / t_written: the times of the last recorded (checked) and the last written row
-    state = {"steps": 0, "rows": 0, "t_rec": None, "t_written": None}
-    timing: dict = {}
-    extra: list = []
-    pending: list = []  # recorded rows waiting for the observers' columns
 
-    def flush() -> NonFinite | None:
+class _Run:
+    """One ``simulate``: the run's state, its steps (``execute``), and its two ends: ``finish``
+    (done) and ``_end``, the one way out of a run that does not finish (the instances freed, the
+    complete rows written, the summary, the observers told)."""
+
+    def __init__(self, setup, out_dir: Path, observers: Sequence, stop: StopFlag, wall0: float,
+                 summary_order: Sequence[str]):
+        self.setup, self.out_dir, self.observers, self.stop = setup, out_dir, observers, stop
+        self.wall0, self.summary_order = wall0, summary_order
+        self.t0, self.h = setup.t0, setup.step
+        self.instances: dict = {}
+        self.recorder: CsvRecorder | None = None  # from the first step on
+        self.steps = 0  # the steps completed
+        self.rows = 0  # the rows written
+        self.t_rec: float | None = None  # the time of the last recorded (checked) row
+        self.t_written: float | None = None  # the time of the last written row
+        self.timing: dict = {}
+        self.extra: list = []  # the observers with columns
+        self.pending: list = []  # recorded rows waiting for the observers' columns
+        self.plan: Plan | None = None  # from _start on, with the reader and the output check
+        self.reader: Reader | None = None
+        self.outputs: OutputCheck | None = None
+        self._loop0 = 0.0  # perf_counter() when the loop started
+
+    @property
+    def t(self) -> float:
+        """The time reached (``t0 + steps * h``, never accumulated)."""
+        return self.t0 + self.steps * self.h
+
+    # ---- the run -------------------------------------------------------------------------------
+    def execute(self, log, progress: bool) -> None:
+        """Initialise, step and record the whole run, or end it early (``_end``) and raise:
+        SimulationError (failed), Interrupted, or InputError (an FMU refused its parameters;
+        nothing written). Any other exception drops result.csv's temporary file and propagates.
+        The instances are freed either way."""
+        try:
+            step_block = self._start(log)
+            self._loop(step_block, progress)
+            if self.stop.signum is None:
+                if (problem := self._flush()) is not None:
+                    raise problem
+                loop_s = _time.perf_counter() - self._loop0
+                self.timing.update(loop_s=loop_s, us_per_step=1e6 * loop_s / self.setup.n_steps)
+                return
+            cause = self.t
+        except Interrupted:
+            raise
+        except (NonFinite, FmuCallFailed, FMICallException, KeyboardInterrupt) as e:
+            cause = self._cause(e, log)
+        except BaseException:
+            if self.recorder is not None:
+                self.recorder.discard()
+            raise
+        finally:
+            self._free()
+        raise self._end(cause, log) from None
+
+    def _start(self, log):
+        """Initialise the instances, start the observers, open result.csv and record t0; returns
+        the block stepper: ``step_block(steps, k0, k1)``."""
+        setup = self.setup
+        self.plan = initialize(setup, self.instances)
+        self.reader = Reader(setup, self.instances)
+        self.outputs = OutputCheck(setup, self.instances)
+        context = RunContext(setup, self.instances, self.reader, log)
+        for ob in self.observers:
+            ob.start(context)
+        self.extra = [ob for ob in self.observers if ob.columns]
+        stepping = [ob.advance for ob in self.observers if ob.advance is not None]
+        if len(stepping) > 1:
+            raise ValueError("at most one observer may step the run (advance)")
+        self.recorder = CsvRecorder(self.out_dir / "result.csv",
+                                    self.reader.columns + [c for ob in self.extra for c in ob.columns])
+        self._record(self.t0)
+        return stepping[0] if stepping else (lambda fn, a, b: fn(a, b, False, 0))
+
+    def _loop(self, step_block, progress: bool) -> None:
+        """The blocks of steps (``block_ends``), a row at each output point, until done or a
+        signal sets the stop flag."""
+        t0, h, n_steps, every, stop = self.t0, self.h, self.setup.n_steps, self.setup.record_every, self.stop
+        steps = self.plan.steps(t0, h)
+        bar = progress_bar(n_steps, progress, self.setup.scenario)
+        self._loop0 = _time.perf_counter()
+        try:
+            k = 0
+            for end in block_ends(n_steps, every):
+                if stop.signum is not None:
+                    break
+                step_block(steps, k, end)
+                k = self.steps = end
+                if end % every == 0 or end == n_steps:
+                    self._record(t0 + end * h)
+                bar.update(end - bar.n)
+        finally:
+            bar.close()
+
+    def _record(self, t: float) -> None:
+        """Read and check the row at output point ``t`` (and the unrecorded outputs); hand a full
+        batch to the observers. Raises NonFinite."""
+        row = [t] + self.reader.read()
+        check_row(row, self.reader.columns, self.t_rec)
+        self.outputs.check(t, self.t_rec)
+        self.t_rec = t
+        self.pending.append(row)
+        if len(self.pending) >= ROW_BATCH and (problem := self._flush()) is not None:
+            raise problem
+
+    def _flush(self) -> NonFinite | None:
         """Write the pending rows with the observers' columns, up to (not including) the first
         row with a non-finite column, whose NonFinite is returned (the rows after it are
         dropped); None when every row was written."""
+        pending = self.pending
         if not pending:
             return None
-        values = [ob.rows(pending) for ob in extra]
-        problem, t_prev, written = None, state["t_written"], 0
+        values = [ob.rows(pending) for ob in self.extra]
+        problem, t_prev, written = None, self.t_written, 0
         for i, row in enumerate(pending):
-            for ob, v in zip(extra, values):
+            for ob, v in zip(self.extra, values):
                 problem = problem or column_problem(v[i], ob.columns, ob.label or type(ob).__name__,
                                                     row[0], t_prev)
                 row += v[i]
             if problem is not None:
                 break
-            recorder.write(row)
+            self.recorder.write(row)
             t_prev, written = row[0], written + 1
-        state["rows"] += written
-        state["t_written"] = t_prev
+        self.rows += written
+        self.t_written = t_prev
         pending.clear()
         return problem
 
-    def failed(problem: NonFinite, log) -> SimulationError:
-        """Stop as failed on a non-finite value (the instances are freed, the rows before it
-        written): the summary, and the error to raise."""
-        state["steps"] = max(0, round((problem.t - t0) / h))
-        recorder.close()
-        err = SimulationError(str(problem), problem.t, list(log))
-        s = summary("failed", err.message, err.t)
-        for ob in observers:
-            ob.finish(out_dir, s, None)
-        return err
+    def _free(self) -> None:
+        for inst in self.instances.values():
+            inst.free()
 
-    def summary(status: str, message=None, t_s=None) -> dict:
-        return write_summary(out_dir, setup, state, wall0, observers, timing, status, message, t_s,
-                             summary_order)
-
-    def interrupted(t: float, log):
-        """Stop as interrupted at ``t`` (the instances are freed): rows so far, summary. A
-        non-finite value found in the rows so far makes it failed instead (SimulationError)."""
-        if recorder is not None:
-            problem = flush()
-            if problem is not None:
-                return failed(problem, log)
-            recorder.close()
+    # ---- the ends ------------------------------------------------------------------------------
+    def _cause(self, exc: BaseException, log):
+        """Why the run ends early, taken before the instances are freed: the NonFinite, the
+        SimulationError of a failed FMI call, or the time reached (interrupted: a signal, also
+        one that made an FMU call fail, e.g. a KeyboardInterrupt inside a PythonFMU: fmi2Fatal).
+        A call that failed before the first step is bad input: raises InputError."""
+        if isinstance(exc, NonFinite):
+            return exc
+        if isinstance(exc, KeyboardInterrupt):  # a second SIGINT, outside an FMU call
+            return self.t
+        if isinstance(exc, FmuCallFailed):
+            f = exc
+            self.steps = max(0, round((f.t - self.t0) / self.h))
         else:
-            (out_dir / "result.csv").unlink(missing_ok=True)
-        signum = stop.signum if stop.signum is not None else signal.SIGINT
-        s = summary("interrupted", f"interrupted by {signal.Signals(signum).name}", t)
-        for ob in observers:
-            ob.finish(out_dir, s, None)
-        return Interrupted(s, t, signum)
+            f = FmuCallFailed(exc, None, self.t)
+        if f.component in self.instances:
+            self.instances[f.component].mark_failed(getattr(f.exc, "status", None))
+        if self.stop.signum is not None:
+            return self.t
+        if self.recorder is None:
+            # failed before the first step: the FMU refused its parameters (its message names
+            # them) -- bad input, so nothing is written
+            raise InputError(fmu_error_message(f.exc, f.component, log)) from None
+        return SimulationError(fmu_error_message(f.exc, f.component, log), f.t, list(log))
 
-    with fmulog.collecting() as log:
-        try:
-            plan = initialize(setup, instances)
-            reader = Reader(setup, instances)
-            outputs = OutputCheck(setup, instances)
-            run = RunContext(setup, instances, reader, log)
-            for ob in observers:
-                ob.start(run)
-            extra = [ob for ob in observers if ob.columns]
-            stepping = [ob.advance for ob in observers if ob.advance is not None]
-            if len(stepping) > 1:
-                raise ValueError("at most one observer may step the run (advance)")
-            recorder = CsvRecorder(out_dir / "result.csv",
-                                   reader.columns + [c for ob in extra for c in ob.columns])
+    def _end(self, cause, log) -> BaseException:
+        """End a run that does not finish (its instances freed) and return the exception to
+        raise: the complete rows so far into result.csv (a non-finite value in the rows still
+        waiting for the observers' columns fails the run there instead), the summary
+        (``"failed"`` or ``"interrupted"``), the observers told. ``cause``: from ``_cause``."""
+        if self.recorder is None:  # interrupted while initialising: no rows
+            (self.out_dir / "result.csv").unlink(missing_ok=True)
+        else:
+            cause = self._flush() or cause  # a pending row's columns come first
+            self.recorder.close()
+        if isinstance(cause, NonFinite):
+            self.steps = max(0, round((cause.t - self.t0) / self.h))
+            cause = SimulationError(str(cause), cause.t, list(log))
+        if isinstance(cause, SimulationError):
+            self._report("failed", cause.message, cause.t)
+            return cause
+        signum = self.stop.signum if self.stop.signum is not None else signal.SIGINT
+        s = self._report("interrupted", f"interrupted by {signal.Signals(signum).name}", cause)
+        return Interrupted(s, cause, signum)
 
-            def record(t):
-                row = [t] + reader.read()
-                check_row(row, reader.columns, state["t_rec"])
-                outputs.check(t, state["t_rec"])
-                state["t_rec"] = t
-                pending.append(row)
-                if len(pending) >= ROW_BATCH and (problem := flush()) is not None:
-                    raise problem
+    def finish(self) -> dict:
+        """The end of a run that finished: result.csv in place, the summary, the observers told
+        (plots). A signal while writing them: the results are complete, the run interrupted."""
+        s = self._report("ok", result_path=self.recorder.close())
+        if self.stop.signum is not None:
+            s = self._summary("interrupted", f"interrupted by {signal.Signals(self.stop.signum).name}", self.t)
+            raise Interrupted(s, self.t, self.stop.signum)
+        return s
 
-            record(t0)
-            steps = plan.steps(t0, h)
-            step_block = stepping[0] if stepping else (lambda fn, a, b: fn(a, b, False, 0))
-            bar = progress_bar(n_steps, progress, setup.scenario)
-            loop0 = _time.perf_counter()
-            try:
-                k = 0
-                for end in block_ends(n_steps, every):
-                    if stop.signum is not None:
-                        break
-                    step_block(steps, k, end)
-                    k = state["steps"] = end
-                    if end % every == 0 or end == n_steps:
-                        record(t0 + end * h)
-                    bar.update(end - bar.n)
-            finally:
-                bar.close()
-            if stop.signum is not None:
-                for inst in instances.values():
-                    inst.free()
-                raise interrupted(t0 + state["steps"] * h, log) from None
-            if (problem := flush()) is not None:
-                raise problem
-            loop_s = _time.perf_counter() - loop0
-            timing.update(loop_s=loop_s, us_per_step=1e6 * loop_s / n_steps)
-        except NonFinite as problem:
-            for inst in instances.values():
-                inst.free()
-            raise failed(flush() or problem, log) from None  # a pending row's columns come first
-        except (FmuCallFailed, FMICallException) as f:
-            if not isinstance(f, FmuCallFailed):
-                f = FmuCallFailed(f, None, t0 + state["steps"] * h)
-            else:
-                state["steps"] = max(0, round((f.t - t0) / h))
-            if f.component in instances:
-                instances[f.component].mark_failed(getattr(f.exc, "status", None))
-            if stop.signum is not None:  # e.g. a KeyboardInterrupt inside a PythonFMU: fmi2Fatal
-                for inst in instances.values():
-                    inst.free()
-                raise interrupted(t0 + state["steps"] * h, log) from None
-            if recorder is None:
-                # failed before the first step: the FMU refused its parameters (its message names
-                # them) -- bad input, so nothing is written
-                for inst in instances.values():
-                    inst.free()
-                raise InputError(fmu_error_message(f.exc, f.component, log)) from None
-            err = SimulationError(fmu_error_message(f.exc, f.component, log), f.t, list(log))
-            for inst in instances.values():
-                inst.free()
-            if (problem := flush()) is not None:  # a non-finite value before the failing call
-                raise failed(problem, log) from None
-            recorder.close()  # the complete rows up to the failure
-            s = summary("failed", err.message, err.t)
-            for ob in observers:
-                ob.finish(out_dir, s, None)
-            raise err from None
-        except Interrupted:
-            raise
-        except KeyboardInterrupt:  # a second SIGINT, outside an FMU call: the blocks so far
-            for inst in instances.values():
-                inst.free()
-            raise interrupted(t0 + state["steps"] * h, log) from None
-        except BaseException:
-            if recorder is not None:
-                recorder.discard()
-            raise
-        finally:
-            for inst in instances.values():
-                inst.free()
-    path = recorder.close()
-    s = summary("ok")
-    for ob in observers:
-        ob.finish(out_dir, s, path)
-    if stop.signum is not None:  # while writing the summary or the plots: results complete
-        s = summary("interrupted", f"interrupted by {signal.Signals(stop.signum).name}",
-                    t0 + state["steps"] * h)
-        raise Interrupted(s, t0 + state["steps"] * h, stop.signum)
-    return s
+    def _report(self, status: str, message: str | None = None, t_s: float | None = None,
+                result_path: Path | None = None) -> dict:
+        """Write the summary and tell the observers (``finish``)."""
+        s = self._summary(status, message, t_s)
+        for ob in self.observers:
+            ob.finish(self.out_dir, s, result_path)
+        return s
+
+    def _summary(self, status: str, message: str | None = None, t_s: float | None = None) -> dict:
+        return write_summary(self.out_dir, self.setup, self.steps, self.rows, self.wall0, self.observers,
+                             self.timing, status, message, t_s, self.summary_order)
 
 
-def write_summary(out_dir: Path, setup, state: dict, wall0: float, observers: Sequence,
+def write_summary(out_dir: Path, setup, steps: int, rows: int, wall0: float, observers: Sequence,
                   timing: dict, status: str = "ok", message: str | None = None,
                   t_s: float | None = None, order: Sequence[str] = ()) -> dict:
     """Write and return ``summary.json``: the run's fields and the observers' (``summary``)."""
@@ -363,7 +407,7 @@ def write_summary(out_dir: Path, setup, state: dict, wall0: float, observers: Se
         "scenario": setup.scenario,
         "stop_time_s": float(setup.stop_time),
         "step_s": float(setup.step),
-        "steps": int(state["steps"]),
+        "steps": int(steps),
         "wall_s": _time.perf_counter() - wall0,
     }
     for ob in observers:
@@ -371,7 +415,7 @@ def write_summary(out_dir: Path, setup, state: dict, wall0: float, observers: Se
     summary.update({
         "status": status,
         "output_interval_s": setup.output_interval,
-        "rows": state["rows"],
+        "rows": rows,
         "ssp": str(setup.ssp_path),
         "parameters": {k: a.value for k, a in params_mod.effective(setup.assignments).items()},
     })
