@@ -1,11 +1,11 @@
 """A navigation run: an SSP with a ``Trajectory`` (the truth) and an ``Ins``, on the generic
 co-simulation master (``sins_fmu.cosim``), as ``sins-fmu run`` makes it.
 
-``run`` prepares the SSP recording the Trajectory and Ins outputs and adds the observers of
-such a system: ``NavigationErrors`` (the ``err_*`` columns against the truth,
-``sins_core.errors``, and the summary's ``final`` / ``max_abs``), ``cosim.events.EventOutputs``
-of the Ins (the ``events``) and ``Plots``. For another system the error columns are left out and
-``final`` / ``max_abs`` are null.
+``run`` prepares the SSP as the one run description (``sins_fmu.runs.prepare_run``), recording
+the Trajectory and Ins outputs, and adds the observers of such a system: ``NavigationErrors``
+(the ``err_*`` columns against the truth, ``sins_core.errors``, and the summary's ``final`` /
+``max_abs``), ``cosim.events.EventOutputs`` of the Ins (the ``events``) and ``Plots``. For
+another system the error columns are left out and ``final`` / ``max_abs`` are null.
 
 ``max_abs`` in the summary is the maximum |error| over the *recorded* rows (every
 ``output_interval_s`` plus t0 and the stop time), not over every step: evaluating the error
@@ -33,8 +33,8 @@ from .cosim import master as cosim
 from .cosim.events import EventOutputs
 from .cosim.observer import Observer, RunContext
 from .cosim.results import load_result
-from .cosim.setup import prepare
 from .exceptions import InputError, SimulationError  # noqa: F401  (SimulationError: for callers)
+from .runs import prepare_run
 
 ERROR_KEYS = errors.ERROR_KEYS  # the err_* columns, in this order
 TRUTH = "Trajectory"
@@ -160,10 +160,10 @@ def run(ssp_path, ssv: Iterable = (), sets: Iterable[str] = (), stop_time=None, 
     with cosim.interruptible() as stop:
         if errors_module is None:
             errors_module = import_errors_module()
-        setup = prepare(ssp_path, ssv=ssv, sets=sets, stop_time=stop_time, step_s=step_s,
-                        output_interval_s=output_interval_s, record=record,
-                        record_components=(TRUTH, INS))
-        try:
+        with prepare_run(ssp_path, ssv=ssv, sets=sets, stop_time=stop_time, step_s=step_s,
+                         output_interval_s=output_interval_s, record=record,
+                         record_components=(TRUTH, INS)) as prepared:
+            setup = prepared.setup
             out = Path(out_dir) if out_dir is not None else Path("results") / setup.scenario
             if out.exists() and not out.is_dir():
                 raise InputError(f"--out {out}: exists and is not a directory")
@@ -171,8 +171,6 @@ def run(ssp_path, ssv: Iterable = (), sets: Iterable[str] = (), stop_time=None, 
                          Plots(plots, setup.scenario)]
             return cosim.simulate(setup, out, observers, progress=progress, wall0=wall0, stop=stop,
                                   summary_order=SUMMARY_ORDER)
-        finally:
-            setup.cleanup()
 
 
 def probe_parameters(ssp_path, names: Iterable[str], ssv: Iterable = (),
@@ -180,8 +178,5 @@ def probe_parameters(ssp_path, names: Iterable[str], ssv: Iterable = (),
     """Initialize the system exactly as ``run`` does (bindings < ssv < sets) and return the
     values of ``names`` (``"Component.variable"``) read back after exitInitializationMode."""
     import_errors_module()
-    setup = prepare(ssp_path, ssv=ssv, sets=sets, require_stop=False)
-    try:
-        return cosim.probe_parameters(setup, names)
-    finally:
-        setup.cleanup()
+    with prepare_run(ssp_path, ssv=ssv, sets=sets, require_stop=False) as prepared:
+        return cosim.probe_parameters(prepared.setup, names)
