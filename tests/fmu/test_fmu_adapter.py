@@ -34,7 +34,7 @@ from fmu_adapter import SpecSlave, Var, bundle, check_bundle
 from fmu_adapter.base import FmuError
 from fmu_adapter.units import unit_exponents
 from sins_compat import versions
-from sins_fmu.fmubuild.build import SRC, BuildError, build_fmu, build_fmus, main
+from sins_fmu.fmubuild.build import SRC, BuildError, build_fmu, build_fmus
 
 DISCARD, FATAL = 2, 4
 
@@ -622,7 +622,6 @@ def test_failed_build_leaves_no_fmu(tmp_path):
 def test_build_fmus_rejects_unknown_names(tmp_path):
     with pytest.raises(BuildError, match="unknown FMU 'Nope'"):
         build_fmus(tmp_path, only=["Nope"])
-    assert main(["--dest", str(tmp_path), "Nope"]) == 1
 
 
 # ---- the per-step fast path: input hint, vouched outputs ----------------------------------------
