@@ -8,12 +8,11 @@ is set inside the paper's per-sample standard-deviation range at 100 Hz.
 The model class; the FMU's pythonfmu entry point is the thin ``imu_slave.py``, which imports it
 after the bundle check (see fmu_adapter.slave_script.reexecuted_by_pythonfmu).
 """
-import math
 
 import numpy as np
 
 from fmu_adapter import SpecSlave, Var
-from sins_core import imu  # imported by imu_slave after its bundle check
+from sins_core import imu, units  # imported by imu_slave after its bundle check
 
 _XYZ = imu.AXES
 _SIG = ([("omega_ib_b_{}_radps", "rad/s", "deg/s", "angular rate vs inertial space, body {}")]
@@ -31,7 +30,7 @@ class Imu(SpecSlave):
     CHECKED_OUTPUTS = True  # ImuModel.step_into writes only finite values
     STATE_ATTRS = ("model", "_in", "_out")  # FMU state: the whole ImuModel (generators, noise states)
     UNITS = {"rad/sqrt(s)": None, "m/s/sqrt(s)": None, "rad/s/sqrt(s)": None, "m/s2/sqrt(s)": None}
-    DISPLAY_UNITS = {"deg/sqrt(h)": ("rad/sqrt(s)", 180.0 / math.pi * 60.0)}
+    DISPLAY_UNITS = {"deg/sqrt(h)": ("rad/sqrt(s)", units.DEG_PER_RAD * 60.0)}
     VARIABLES = tuple(
         [Var("seed", "Integer", "parameter", start=imu.DEFAULT_SEED, min=0, max=2 ** 31 - 1,
              description="seed of this instance's random generator: the same seed gives bit-identical noise")]

@@ -18,12 +18,13 @@ import math
 
 import numpy as np
 
+from . import units
 from .jit import njit
 from .rotations import dcm_to_quat, qaxis_s, qmul_s, quat_axis, quat_mul
 
 EARTH_RADIUS_M = 6371000.0
 EARTH_RATE_RADPS = 7.292115e-5
-G0_MPS2 = 9.80665
+G0_MPS2 = units.G0_MPS2  # standard gravity: the one definition, sins_core.units
 
 # paper inertial X -> ECEF at t = 0: X1 = z_e, X2 = x_e, X3 = y_e (columns are X axes in e)
 C_X0_E = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])

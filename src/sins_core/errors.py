@@ -35,7 +35,7 @@ import math
 
 import numpy as np
 
-from . import earth
+from . import earth, units
 from .rotations import quat_axis, quat_conj, quat_mul, quat_to_dcm, quat_to_rotvec
 
 ERROR_KEYS = ("pitch_deg", "roll_deg", "heading_deg", "north_m", "east_m", "horizontal_m", "alt_m", "psi_output_deg",
@@ -126,7 +126,7 @@ def errors_from_arrays(r_t, q_t, alt_t, r_i, q_i, alt_i, grid_normal, up=None):
     north = np.cross(up, east)
     dr = r_i - r_t
     de, dn = np.sum(dr * east, axis=-1), np.sum(dr * north, axis=-1)
-    deg = 180.0 / math.pi
+    deg = units.DEG_PER_RAD
     return {"pitch_deg": np.sum(delta * right_h, axis=-1) * deg,
             "roll_deg": np.sum(delta * fwd_h, axis=-1) * deg,
             "heading_deg": np.sum(delta * up, axis=-1) * deg,

@@ -26,12 +26,12 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from . import imu_kernels as IK
-from . import noise
+from . import noise, units
 from .workspace import WorkspaceViews
 
 AXES = ("x", "y", "z")
 MIS_PAIRS = ("xy", "xz", "yx", "yz", "zx", "zy")
-_DEG_H = math.pi / 180 / 3600
+_DEG_H = units.RAD_PER_DEG / 3600  # deg/h -> rad/s
 
 # Parameters of the Imu FMU, one table per triad: (name pattern, "{}" for the axis; unit; display
 # unit; description; default; min). Defaults are the paper's values (data/paper_results.json); the white noise

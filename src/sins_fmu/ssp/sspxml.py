@@ -8,13 +8,15 @@ exponents, taken from an FMU's UnitDefinitions when it has one, else parsed from
 
 from __future__ import annotations
 
-import re
 import warnings
+from fractions import Fraction
 from pathlib import Path
 from typing import Iterable
 
 import fmpy.ssp
 from lxml import etree
+
+from sins_core.units import BASE, parse_unit_name
 
 from ..exceptions import SspError
 
@@ -53,30 +55,32 @@ def _schema(kind: str) -> etree.XMLSchema:
     return _schemas[kind]
 
 
-_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-_FACTOR_RE = re.compile(r"([A-Za-z]+)(?:\^?([+-]?[0-9]+))?\Z")
+_BASE = BASE  # the SSP BaseUnit attributes, in sins_core.units' order
 
 
 def parse_unit(name: str) -> dict:
-    """SI base-unit exponents of a unit string such as ``m/s2``, ``rad/s``, ``kg.m2/s^2``, ``1``.
+    """SI base-unit exponents of a unit string such as ``m/s2``, ``rad/s``, ``kg.m2/s^2``, ``1``
+    (through the one unit parser, ``sins_core.units.parse_unit_name``).
 
-    Returns ``{"kg": 0, ..., "rad": 0}`` (factor 1, offset 0); raises ValueError otherwise.
+    Returns ``{"kg": 0, ..., "rad": 0}`` for a unit of factor 1; raises ValueError otherwise (a
+    scaled unit such as ``deg`` needs its factor: :func:`base_unit_of`).
     """
-    exps = dict.fromkeys(_BASE, 0)
+    factor, exps = _exponents(name)
+    if factor != 1.0:
+        raise ValueError(f"cannot interpret unit {name!r} as SI base units alone (factor {factor!r})")
+    return exps
+
+
+def _exponents(name: str) -> tuple[float, dict]:
     text = name.strip()
     if text in ("1", ""):
-        return exps
-    parts = text.split("/")
-    for i, part in enumerate(parts):
-        sign = 1 if i == 0 else -1
-        for factor in re.split(r"[.*· ]+", part.strip()):
-            if factor in ("", "1"):
-                continue
-            m = _FACTOR_RE.match(factor)
-            if not m or m.group(1) not in _BASE:
-                raise ValueError(f"cannot interpret unit {name!r} (factor {factor!r})")
-            exps[m.group(1)] += sign * int(m.group(2) or 1)
-    return exps
+        return 1.0, dict.fromkeys(_BASE, 0)
+    factor, got = parse_unit_name(text)
+    if any(Fraction(v).denominator != 1 for v in got.values()):
+        raise ValueError(f"cannot interpret unit {name!r}: SSP's BaseUnit exponents are integers")
+    exps = dict.fromkeys(_BASE, 0)
+    exps.update({k: int(v) for k, v in got.items()})
+    return factor, exps
 
 
 def base_unit_of(name: str, mds: Iterable = ()) -> dict:
@@ -89,8 +93,8 @@ def base_unit_of(name: str, mds: Iterable = ()) -> dict:
                 d["factor"] = float(b.factor)
                 d["offset"] = float(b.offset)
                 return d
-    d = parse_unit(name)
-    d.update(factor=1.0, offset=0.0)
+    factor, d = _exponents(name)
+    d.update(factor=factor, offset=0.0)
     return d
 
 

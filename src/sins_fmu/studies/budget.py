@@ -43,7 +43,7 @@ import time
 from pathlib import Path
 
 from fmu_adapter.units import DISPLAY_UNITS
-from sins_core import imu, ins, trajectory
+from sins_core import imu, ins, trajectory, units
 from sins_core.imu import AXES, ERROR_PARAMETERS, MIS_PAIRS
 
 from ..exceptions import InputError, SimulationError
@@ -65,7 +65,7 @@ _BUDGET_HEADERS = {"pitch_deg": "pitch [deg]", "roll_deg": "roll [deg]", "headin
                    "psi_output_deg": "reported heading [deg]", "north_m": "north [m]", "east_m": "east [m]",
                    "horizontal_m": "horizontal [m]"}
 
-_ARCSEC = math.pi / 180.0 / 3600.0
+_ARCSEC = units.RAD_PER_ARCSEC
 
 
 # --------------------------------------------------------------------------------------------
@@ -88,7 +88,7 @@ def term_row(sensor: str, term: str) -> tuple:
     return tables[sensor][keys.index(term)]
 
 
-def representative_value(sensor: str, term: str, g0_mps2: float = 9.80665) -> tuple:
+def representative_value(sensor: str, term: str, g0_mps2: float = units.G0_MPS2) -> tuple:
     """(value SI, rule) for a term whose paper default is 0 (navigation-grade rules of thumb).
 
     - sf_asym: 1 % of the same sensor's scale-factor error default;
@@ -384,7 +384,7 @@ def display_value(value, unit, display_unit):
     if value is None or display_unit is None:
         return None
     if display_unit == "deg/sqrt(h)" and unit == "rad/sqrt(s)":
-        return value * 180.0 / math.pi * 60.0
+        return value * units.DEG_PER_RAD * 60.0
     base_unit, factor = DISPLAY_UNITS.get(display_unit, (None, None))
     return value * factor if base_unit == unit else None
 
