@@ -125,7 +125,7 @@ def read_doc(path: str, text: str | None = None) -> Doc:
             elif MARKERS[kind] and not reason:
                 problems.append(f"{path}:{i + 1}: doc-test: {kind} needs a reason: <!-- doc-test: {kind} (why) -->")
             pending = (i + 1, kind, reason)
-        elif _ANY_MARKER.search(line):
+        elif _ANY_MARKER.search(re.sub(r"(`+).+?\1", "", line)):  # a marker named in a code span is prose
             problems.append(f"{path}:{i + 1}: malformed doc-test marker {line.strip()!r}")
         elif line.strip() and pending:
             problems.append(f"{path}:{pending[0]}: a doc-test marker must be just before a code block")
@@ -242,7 +242,7 @@ class Rule:
     line: str | None = None
 
 
-def _split_comment(line: str) -> tuple:
+def split_comment(line: str) -> tuple:
     """``(command, comment)``: the comment from the first ``#`` after a space outside quotes."""
     quote = None
     for i, c in enumerate(line):
@@ -257,7 +257,7 @@ def _split_comment(line: str) -> tuple:
 
 def set_option(line: str, name: str, value: str) -> str:
     """``line`` with ``name value``: replaced where present, else appended before the comment."""
-    command, comment = _split_comment(line)
+    command, comment = split_comment(line)
     pattern = re.compile(rf"(?<!\S){re.escape(name)}(=|\s+)\S+")
     if pattern.search(command):
         command = pattern.sub(lambda m: f"{name}{m.group(1)}{value}", command, count=1)

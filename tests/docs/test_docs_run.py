@@ -41,6 +41,7 @@ from doc_blocks import (
     docs,
     repository_files,
     set_option,
+    split_comment,
 )
 
 from repo_paths import ROOT
@@ -110,7 +111,7 @@ SHORTER = {
 }
 
 RUN_BLOCKS = [b for b in all_blocks() if b.kind and b.marker != "installed"]
-_DEDUPLICATED = re.compile(r"^(sins-fmu |python -m sins_fmu)")
+_DEDUPLICATED = re.compile(r"^(sins-fmu |python |\.venv/bin/)")  # the commands that take a while
 
 
 class Walk:
@@ -143,14 +144,15 @@ class Walk:
             return text, []
         out, notes = [], []
         for line in text.splitlines():
-            if _DEDUPLICATED.match(line) and line in self.ran:
-                notes.append(f"{line!r} ran in {self.ran[line]}")
+            command = split_comment(line)[0]
+            if _DEDUPLICATED.match(command) and command in self.ran:
+                notes.append(f"{command!r} ran in {self.ran[command]}")
             else:
                 out.append(line)
         return "".join(line + "\n" for line in out), notes
 
     def done(self, block, text: str):
-        keys = [text] if block.kind == "python" else text.splitlines()
+        keys = [text] if block.kind == "python" else [split_comment(line)[0] for line in text.splitlines()]
         for key in keys:
             self.ran.setdefault(key, block.id)
 

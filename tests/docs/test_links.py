@@ -34,6 +34,7 @@ OUTPUTS = {
     "ssp/*.ssp": "sins-fmu build (make run, make build): the SSP archives; their sources are tracked",
     ".venv": "make run / make test",
     ".venv/*": "make run / make test",
+    "host/build": "make host",
     "host/build/*": "make host",
 }
 # paths named in the docs that are another project's
@@ -153,3 +154,21 @@ def test_headings_get_githubs_anchors():
     assert slug("`sins-fmu imu-spec`: datasheet figures ↔ Imu parameter set") == \
         "sins-fmu-imu-spec-datasheet-figures--imu-parameter-set"
     assert anchors(read_doc("x.md", "# A\n## A\n```sh\n# not a heading\n```\n## A\n")) == {"a", "a-1", "a-2"}
+
+
+def test_python_m_names_a_module_that_runs():
+    """``python -m sins_fmu.x`` of a module without a ``__main__`` block imports it and exits 0
+    having done nothing: every such command of the docs (blocks and prose) names one that runs."""
+    from doc_blocks import all_blocks  # noqa: PLC0415
+
+    texts = [(b.id, b.text) for b in all_blocks()] + [(f"{d.path}:{n}", t) for d in docs() for n, t in code_spans(d)]
+    bad = []
+    for where, text in texts:
+        for module in re.findall(r"python3? -m ([\w.]+)", text):
+            if module.split(".")[0] not in _PACKAGES:
+                continue  # pip, venv, pytest, ...
+            path = ROOT / "src" / module.replace(".", "/")
+            main = path / "__main__.py" if path.is_dir() else path.with_suffix(".py")
+            if not main.is_file() or (main.name != "__main__.py" and "__main__" not in main.read_text()):
+                bad.append(f"{where}: python -m {module}: no such module with a __main__ block")
+    assert not bad, "\n".join(bad)
