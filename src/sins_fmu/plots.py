@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import textwrap
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -302,12 +303,17 @@ class _Layout:
     event strip (when there are events), the panels, their time labels and the event table.
     ``right_in``: the margin right of the panels (the log figure's legends)."""
 
-    TITLE_IN, XLABEL_IN, LEFT_IN, COL_GAP_IN = 0.5, 0.5, 0.95, 0.9
+    XLABEL_IN, LEFT_IN, COL_GAP_IN = 0.5, 0.95, 0.9
+    TITLE_PT = 11.0
 
-    def __init__(self, events, t, cols: int, rows: int, width_in: float, panel_in: float,
+    def __init__(self, title: str, events, t, cols: int, rows: int, width_in: float, panel_in: float,
                  table_cols: int, right_in: float = 0.3, panel_gap_in: float = 0.28,
                  head_in: float = 0.3):
         plt = pyplot()
+        # the title in lines that fit the figure's width (0.6 em a character on average)
+        self.title = "\n".join(textwrap.wrap(title, width=int(width_in * 72.0 * 0.92 / (0.6 * self.TITLE_PT)))
+                               or [""])
+        title_in = 0.3 + 0.22 * (self.title.count("\n") + 1)
         self.events = list(events)
         self.numbered = self.events[:MAX_EVENTS]
         self.ts, self.scale, self.tlabel = time_axis(t)
@@ -320,7 +326,7 @@ class _Layout:
         strip_in = 0.2 * n_levels + 0.1 if self.events else 0.0
         table_rows = math.ceil(len(self.numbered) / table_cols) if self.events else 0
         table_in = (0.19 * table_rows + 0.4) if self.events else 0.0
-        height = (self.TITLE_IN + head_in + strip_in + (panel_gap_in if self.events else 0.0)
+        height = (title_in + head_in + strip_in + (panel_gap_in if self.events else 0.0)
                   + rows * panel_in + (rows - 1) * panel_gap_in + self.XLABEL_IN + table_in + 0.1)
         self.fig = fig = plt.figure(figsize=(width_in, height))
         self.table_cols, self.height, self.table_in = table_cols, height, table_in
@@ -333,7 +339,7 @@ class _Layout:
         base = None
         for c in range(cols):
             x = self.LEFT_IN + c * (axes_w + self.COL_GAP_IN)
-            y = self.TITLE_IN + head_in
+            y = title_in + head_in
             if self.events:
                 self.strips.append((x, y, axes_w, strip_in))
                 y += strip_in + panel_gap_in
@@ -344,7 +350,7 @@ class _Layout:
                 self.axes[r, c] = ax
         self.strips = [fig.add_axes(rect(*s), sharex=base, label=f"events {c}") for c, s in enumerate(self.strips)]
 
-    def finish(self, suptitle: str, column_titles: Sequence[str] = ()):
+    def finish(self, column_titles: Sequence[str] = ()):
         fig = self.fig
         colors = event_colors(self.events)
         _event_lines(self.axes.ravel(), self.events, self.scale, colors)
@@ -357,7 +363,7 @@ class _Layout:
             ax.set_xlabel(self.tlabel)
         for ax in self.axes[:-1].ravel():
             ax.tick_params(labelbottom=False)
-        fig.suptitle(suptitle, fontsize=11, y=1.0 - 0.12 / self.height, va="top")
+        fig.suptitle(self.title, fontsize=self.TITLE_PT, y=1.0 - 0.12 / self.height, va="top")
         _event_legend(fig, self.events, colors, self.table_cols)
         return fig
 
@@ -385,7 +391,8 @@ def errors_figure(result: np.ndarray, events: Sequence[dict], description: str =
     groups = [g for g in groups if any(f in names for f, _ in g[1])]
     if not groups or len(result) == 0:
         return None
-    lay = _Layout(events, result["time"], cols=len(groups), rows=3, width_in=5.0 * len(groups) + 0.5,
+    title = f"Navigation errors against {reference}" + (f": {description}" if description else "")
+    lay = _Layout(title, events, result["time"], cols=len(groups), rows=3, width_in=5.0 * len(groups) + 0.5,
                   panel_in=2.3, table_cols=3 if len(groups) == 3 else 2)
     for c, (_, group, unit) in enumerate(groups):
         for r, (field, label) in enumerate(group):
@@ -399,8 +406,7 @@ def errors_figure(result: np.ndarray, events: Sequence[dict], description: str =
             ax.set_ylabel(f"{label} error ({unit})")
             ax.grid(True, alpha=0.3)
             ax.axhline(0.0, color="k", lw=0.5)
-    title = f"Navigation errors against {reference}" + (f": {description}" if description else "")
-    return lay.finish(title, [g[0] for g in groups])
+    return lay.finish([g[0] for g in groups])
 
 
 def plot_errors(result: np.ndarray, events: Sequence[dict], path, title: str = "",
@@ -435,9 +441,10 @@ def _below_note(x, floor: float) -> str:
     below = int(np.count_nonzero(finite & ~(a >= floor)))
     if below == 0:
         return ""  # the legend's label alone
-    if below == int(np.count_nonzero(finite)):
+    total = int(np.count_nonzero(finite))
+    if below == total:
         return "\n  below floor throughout"
-    return f"\n  {100.0 * below / max(int(np.count_nonzero(finite)), 1):.0f} % of rows below floor"
+    return f"\n  {below} of {total} rows below floor"
 
 
 def _isolated(y: np.ndarray) -> np.ndarray:
@@ -498,13 +505,14 @@ def errors_log_figure(result: np.ndarray, events: Sequence[dict], description: s
     panels = [p for p in panels if any(f in names for f, _, _ in p[0])]
     if not panels or len(result) == 0:
         return None
-    lay = _Layout(events, result["time"], cols=1, rows=len(panels), width_in=12.5, panel_in=2.5,
-                  table_cols=2, right_in=2.9, panel_gap_in=0.35, head_in=0.0)
+    title = f"|Navigation errors| against {reference} (log scale)" + (f": {description}" if description else "")
+    # every panel has a title above it: the first one's room is the strip's gap, else the head
+    lay = _Layout(title, events, result["time"], cols=1, rows=len(panels), width_in=12.5, panel_in=2.5,
+                  table_cols=2, right_in=2.9, panel_gap_in=0.35, head_in=0.0 if events else 0.3)
     for ax, (group, unit, ylabel, title) in zip(lay.axes[:, 0], panels):
         _log_panel(ax, lay.ts, result, group, unit, ylabel)
         ax.set_title(title, fontsize=9, loc="left")
-    title = f"|Navigation errors| against {reference} (log scale)" + (f": {description}" if description else "")
-    return lay.finish(title)
+    return lay.finish()
 
 
 def plot_errors_log(result: np.ndarray, events: Sequence[dict], path, title: str = "",

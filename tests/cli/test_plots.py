@@ -133,7 +133,7 @@ def test_log_plot_marks_values_below_the_floor_and_never_draws_them_at_it():
         (pitch_line,) = [line for line in att.get_lines() if line.get_label().startswith("pitch")]
         y = np.asarray(pitch_line.get_ydata(), float)
         assert np.all(np.isnan(y[::2])) and np.all(y[11::2] == 2e-12)
-        assert pitch_line.get_label() == "pitch\n  51 % of rows below floor"   # 205 of 400 rows
+        assert pitch_line.get_label() == "pitch\n  205 of 400 rows below floor"   # zeros included
         # the isolated samples between the gaps are dots (a line would not show them)
         dots = [line for line in att.get_lines() if line.get_marker() == "." and line.get_color() == "tab:blue"]
         assert len(dots) == 1 and np.all(np.asarray(dots[0].get_ydata()) == 2e-12)
@@ -271,3 +271,21 @@ def test_plot_all_titles_name_scenario_sensors_and_earth(tmp_path, monkeypatch):
     bare = np.zeros(3, dtype=[("time", float)])
     assert plots.plot_all(bare, [], tmp_path / "none", description="x") == []
     assert not (tmp_path / "none").exists()
+
+
+@pytest.mark.parametrize("which", ["errors", "errors_log"])
+def test_a_long_title_wraps_inside_the_figure_above_the_panels(which):
+    make = plots.errors_figure if which == "errors" else plots.errors_log_figure
+    description = ("playback, recorded IMU transfer_align_fog_mems.mat (gyro and accelerometer biases removed), "
+                   "WGS84, and a long tail to make it longer than any one line of the figure")
+    fig = make(_result(100.0), [], description, reference="the record's FOG reference (fogavp)")
+    try:
+        fig.canvas.draw()
+        r = fig.canvas.get_renderer()
+        title = fig._suptitle.get_window_extent(r)
+        box = fig.bbox
+        assert "\n" in fig._suptitle.get_text() and fig._suptitle.get_text().replace("\n", " ").endswith(description)
+        assert box.x0 <= title.x0 and title.x1 <= box.x1 and title.y1 <= box.y1
+        assert all(not _overlap(title, a.get_tightbbox(r)) for a in fig.axes)
+    finally:
+        _close(fig)
