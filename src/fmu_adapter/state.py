@@ -157,6 +157,7 @@ class FmuStateMixin:
             problem = str(e)
         except Exception as e:  # a defect the checks missed: still a refusal, never an exception
             problem = f"{type(e).__name__}: {e}"
+        problem = " ".join(problem.split())   # one line, whatever the state's texts hold
         return pythonfmu_wrapper.refused_state(
             f"fmi2DeSerializeFMUstate: {cls.__name__}: {len(data)} bytes refused: {problem}")
 
@@ -170,8 +171,9 @@ class FmuStateMixin:
         if key != own_key:
             raise StateFormatError(f"FMU state of {key!r} cannot be restored into {own_key!r}")
         if build not in cls._state_build_ids:
-            own = ", ".join(sorted(b or "(none: not a built FMU)" for b in cls._state_build_ids))
-            raise StateFormatError(f"FMU state of build {build or '(none: not a built FMU)'}, this FMU is build {own}")
+            own = ", ".join(sorted(repr(b) if b else "(none: not a built FMU)" for b in cls._state_build_ids))
+            raise StateFormatError(f"FMU state of build {build!r}, this FMU is build {own}" if build else
+                                   f"FMU state of no build (not made by a built FMU), this FMU is build {own}")
         own_hash = _bundle_hash()
         if bundle_hash != own_hash:
             raise StateFormatError(f"FMU state of bundled code {bundle_hash[:16]!r}, this FMU runs "

@@ -287,6 +287,7 @@ def _variants(blob: bytes, other_blob: bytes, cls) -> dict:
         "another model": (other_blob, "cannot be restored into"),
         "another build": (_reencode(blob, cls, texts=(key, str(uuid.uuid4()), bhash)), "FMU state of build"),
         "another bundle": (_reencode(blob, cls, texts=(key, build, "0" * 64)), "FMU state of bundled code"),
+        "a build with a line break": (_reencode(blob, cls, texts=(key, "x\ny", bhash)), "FMU state of build 'x\\ny'"),
         "version": (seal(blob[:8] + struct.pack("<H", 7) + blob[10:]), "version 7"),
         "nan output": (_reencode(blob, cls, nan_output), "(must be finite)"),
         "store length": (_reencode(blob, cls, short_i), "field i"),
@@ -332,6 +333,8 @@ def test_refusals_through_fmpy_leave_the_instance_usable(real_fmus, name):
                 a.fmu.deSerializeFMUstate(bad)
             text = fmulog.format_messages(log)
             assert e.value.status == ERROR and message in text, (case, e.value.status, text)
+            errors = [m for _, status, _, m in log if status == ERROR]
+            assert len(errors) == 1 and "\n" not in errors[0].strip(), (case, errors)   # one line
         good = a.fmu.deSerializeFMUstate(blob)
         a.fmu.setFMUstate(good)
         again = _run(a, 3, 20)
