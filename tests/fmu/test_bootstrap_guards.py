@@ -200,12 +200,13 @@ inst = s._functions["fmi2Instantiate"]   # the raw ctypes functions: statuses in
 res = (sys.argv[2] + "/resources").encode()
 cases = [(b"\xff\xfe", res), (None, res), (b"ok", None), (b"ok", b"file:///nonexistent/folder"),
          (b"ok", b"http://example.org/resources"), (b"ok", (sys.argv[2]).encode()),
-         (b"ok", b"file://" + res.replace(b"/", b"%00", 1)), (b"ok", b"file:///" + b"a" * 5000)]
+         (b"ok", b"file://" + res.replace(b"/", b"%00", 1)), (b"ok", b"file:///" + b"a" * 5000),
+         (b"ok", b"file:///no/such%0Afolder\nhere")]
 for name, where in cases:
     seen.clear()
     c = inst(name, 1, md.guid.encode(), where, ctypes.byref(cb), 0, 1)
     print(repr(name), repr(where[:60] if where else where), bool(c), seen)
-    assert not c and seen and seen[-1][0] == 3, (name, where, seen)
+    assert not c and seen and seen[-1][0] == 3 and "\n" not in seen[-1][1], (name, where, seen)
 c = inst(b"fine", 1, md.guid.encode(), res, ctypes.byref(cb), 0, 1)   # and then a good one still works
 assert c, seen
 s._functions["fmi2FreeInstance"](c)

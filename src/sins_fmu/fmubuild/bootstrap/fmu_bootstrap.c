@@ -601,6 +601,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
         return NULL;
     }
     if (!resource_folder(resources, folder, sizeof folder, why, sizeof why)) {
+        for (char* p = why; *p; p++) if ((unsigned char)*p < 0x20) *p = ' ';   /* one line, whatever the path holds */
         host_logf(functions, name, fmi2Error, "fmi2Instantiate: %s", why);
         return NULL;
     }
