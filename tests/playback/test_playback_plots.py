@@ -15,12 +15,13 @@ from sins_fmu.playback.cases import mems_errors
 
 @pytest.fixture
 def saved(monkeypatch):
-    """What sins_fmu.plots saves, by file name: (suptitle, {axes label: axes}) before the figure is closed."""
+    """What sins_fmu.plots saves, by file name: (suptitle, its lines joined by spaces; {axes label: axes})
+    before the figure is closed."""
     seen = {}
     save = plots._save
 
     def keep(fig, path):
-        seen[path.name] = (fig._suptitle.get_text(), {a.get_label(): a for a in fig.axes})
+        seen[path.name] = (fig._suptitle.get_text().replace("\n", " "), {a.get_label(): a for a in fig.axes})
         return save(fig, path)
 
     monkeypatch.setattr(plots, "_save", keep)
