@@ -47,7 +47,7 @@ from doc_blocks import (
 from repo_paths import ROOT
 
 VENV = Path(sys.prefix)
-TIMEOUT_S = 900  # a safety net only: the longest block takes ~40 s on a 2-core VM
+TIMEOUT_S = 900  # a safety net only: the longest block takes 40-80 s on a 2-core VM, quiet or loaded
 BENCH = os.environ.get("SINS_DOCS_BENCH") == "1"
 
 
