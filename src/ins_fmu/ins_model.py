@@ -9,8 +9,10 @@ after the bundle check (see fmu_adapter.slave_script.reexecuted_by_pythonfmu).
 """
 import math
 
+import numpy as np
+
 from fmu_adapter import SpecSlave, Var
-from sins_core import earth, ins  # imported by ins_slave after its bundle check
+from sins_core import dopri, earth, ins  # imported by ins_slave after its bundle check
 
 _D = ins.InsParams()
 _PARAMS = (
@@ -103,6 +105,25 @@ class Ins(SpecSlave):
                description="0 (default): as the String parameter algorithm; "
                            + "; ".join(f"{i}: {a}" for i, a in enumerate(ins.ALGORITHMS, 1)))]
     )
+
+    @classmethod
+    def check_restored_state(cls, values: dict) -> None:
+        """A restored InsCore's integrator state must be one a run produces: a step proposal
+        ``h_try`` finite, > 0 and at most ``max_step_s`` (0 makes the next doStep loop forever),
+        its step constants those of its parameters, its state vector finite."""
+        core = values.get("core")
+        p = getattr(core, "p", None)
+        if p is None:        # a state taken before initialisation holds no core
+            return
+        h = getattr(core, "h_try", None)
+        if not (isinstance(h, float) and math.isfinite(h) and 0.0 < h <= p.max_step_s):
+            raise ValueError(f"core.h_try = {h!r} s: an integrator step proposal must be finite, > 0 and at "
+                             f"most max_step_s = {p.max_step_s!r} s")
+        if tuple(core._step_consts) != (p.rtol, p.max_step_s, dopri.MIN_STEP_S):
+            raise ValueError(f"core._step_consts = {tuple(core._step_consts)!r} do not match the core's parameters")
+        y = getattr(core, "y", None)
+        if not (isinstance(y, np.ndarray) and y.ndim == 1 and np.isfinite(y).all()):
+            raise ValueError("core.y: the integrator state must be a finite vector")
 
     def on_initialize(self):
         p = ins.params_from_values(self.value)

@@ -328,7 +328,11 @@ def test_refusals_through_fmpy_leave_the_instance_usable(real_fmus, name):
         assert unpack(blob)[1][1] == read_model_description(unzipped(real_fmus[name])).guid
         reference = _run(a, 3, 20)                      # the run from the saved state on
         cls = type(_instance_object(a.md.coSimulation.modelIdentifier, f"fmt_{name}"))
-        for case, (bad, message) in _variants(blob, other_blob, cls).items():
+        variants = _variants(blob, other_blob, cls)
+        if name == "Ins":   # well formed and sealed, but no run makes it: the next doStep would never end
+            variants["a step proposal of 0"] = (_reencode(blob, cls, lambda v: setattr(v["core"], "h_try", 0.0)),
+                                                "core.h_try = 0.0 s")
+        for case, (bad, message) in variants.items():
             with fmulog.collecting() as log, pytest.raises(FMICallException) as e:
                 a.fmu.deSerializeFMUstate(bad)
             text = fmulog.format_messages(log)
