@@ -34,6 +34,7 @@ from .cosim.events import EventOutputs
 from .cosim.observer import Observer, RunContext
 from .cosim.results import load_result
 from .exceptions import InputError, SimulationError  # noqa: F401  (SimulationError: for callers)
+from .fileio import default_output_dir
 from .runs import prepare_run
 
 ERROR_KEYS = errors.ERROR_KEYS  # the err_* columns, in this order
@@ -147,30 +148,45 @@ def run(ssp_path, ssv: Iterable = (), sets: Iterable[str] = (), stop_time=None, 
         output_interval_s=1.0, step_s=None, progress: bool = True, record=None,
         errors_module=None, plots: bool = True) -> dict:
     """Run an SSP; write ``result.csv``, ``summary.json`` and the plots to ``out_dir``
-    (default ``results/<scenario>``) and return the summary dict.
+    (default ``results/<SSP file name>``, or the next free ``results/<name>-<k>``:
+    ``fileio.default_output_dir``) and return the summary dict.
 
     Raises InputError (nothing written) for bad input, SimulationError (summary.json with
     ``"status": "failed"`` written) when an FMU call fails, and ``cosim.master.Interrupted``
     (``"status": "interrupted"``, the rows so far) on SIGINT/SIGTERM.
     """
     wall0 = _time.perf_counter()
+    _check_out(out_dir)
+    with prepare_run(ssp_path, ssv=ssv, sets=sets, stop_time=stop_time, step_s=step_s,
+                     output_interval_s=output_interval_s, record=record,
+                     record_components=(TRUTH, INS)) as prepared:
+        return run_prepared(prepared, out_dir, progress=progress, errors_module=errors_module, plots=plots,
+                            wall0=wall0)
+
+
+def _check_out(out_dir) -> None:
     if out_dir is not None and not str(out_dir).strip():
         raise InputError("out_dir is empty: name the output folder (an empty one would write into "
                          "the working folder)")
+
+
+def run_prepared(prepared, out_dir=None, progress: bool = True, errors_module=None, plots: bool = True,
+                 wall0: float | None = None) -> dict:
+    """:func:`run` of a run prepared once (``sins_fmu.runs.Run``: the command line prepares it,
+    looks at its kind and hands it here; the caller cleans it up). The default output folder is
+    named by the SSP's file name (the user's), never by the SSD's text."""
+    wall0 = _time.perf_counter() if wall0 is None else wall0
+    _check_out(out_dir)
     with cosim.interruptible() as stop:
         if errors_module is None:
             errors_module = import_errors_module()
-        with prepare_run(ssp_path, ssv=ssv, sets=sets, stop_time=stop_time, step_s=step_s,
-                         output_interval_s=output_interval_s, record=record,
-                         record_components=(TRUTH, INS)) as prepared:
-            setup = prepared.setup
-            out = Path(out_dir) if out_dir is not None else Path("results") / setup.scenario
-            if out.exists() and not out.is_dir():
-                raise InputError(f"--out {out}: exists and is not a directory")
-            observers = [NavigationErrors(errors_module), EventOutputs(INS),
-                         Plots(plots, setup.scenario)]
-            return cosim.simulate(setup, out, observers, progress=progress, wall0=wall0, stop=stop,
-                                  summary_order=SUMMARY_ORDER)
+        setup = prepared.setup
+        out = Path(out_dir) if out_dir is not None else default_output_dir(Path(setup.ssp_path).stem)
+        if out.exists() and not out.is_dir():
+            raise InputError(f"--out {out}: exists and is not a directory")
+        observers = [NavigationErrors(errors_module), EventOutputs(INS), Plots(plots, setup.scenario)]
+        return cosim.simulate(setup, out, observers, progress=progress, wall0=wall0, stop=stop,
+                              summary_order=SUMMARY_ORDER)
 
 
 def probe_parameters(ssp_path, names: Iterable[str], ssv: Iterable = (),

@@ -225,3 +225,19 @@ def test_a_bound_parameter_set_behind_a_symbolic_link_is_refused(stub_ssp, tmp_p
     bound.symlink_to(outside)
     with pytest.raises(SspError, match="leaves the folder"):
         ssp.read_system_structure(work / ssp.SSD_FILE)
+
+
+def test_the_ssds_name_never_names_the_default_output_folder(stub_ssp, tmp_path, monkeypatch, fake_errors):
+    """The SSD's name is the scenario's label; the default folder comes from the SSP's file name
+    (the user's), so a name holding ../ writes nothing outside results/."""
+    from sins_fmu import navigation  # noqa: PLC0415
+
+    evil = _rewrite_ssd(Path(stub_ssp), tmp_path / "mine.ssp",
+                        lambda t: t.replace('version="1.0" name="stub"', 'version="1.0" name="../../escaped"'))
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    summary = navigation.run(evil, stop_time=0.1, progress=False, plots=False, errors_module=fake_errors)
+    assert summary["scenario"] == "../../escaped"
+    assert (work / "results" / "mine" / "summary.json").is_file()
+    assert not (tmp_path / "escaped").exists() and not (work / "escaped").exists()

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..exceptions import InputError
 from ..fileio import default_output_dir
 from .catalog import add
 from .exits import EXIT_OK, EXIT_SIMULATION, writable_dir, writable_file
@@ -97,20 +98,27 @@ def run_out(args) -> Path:
 def _run(args) -> int:
     from .. import navigation  # noqa: PLC0415 - the command's machinery, when run
     from ..playback import recorder as record  # noqa: PLC0415
+    from ..runs import prepare_run  # noqa: PLC0415
 
     out = run_out(args)
-    pb = record.playback_parameters(args.ssp, args.ssv, args.sets) if args.ssp.is_file() else None
-    if pb is not None:  # ImuPlayback in the system: stop time from the record, truth errors
+    # prepared once; a playback system's stop time comes from its record, so it is not required here
+    with prepare_run(args.ssp, ssv=args.ssv, sets=args.sets, stop_time=args.stop_time, step_s=args.step,
+                     output_interval_s=args.output_interval, record_components=(navigation.TRUTH, navigation.INS),
+                     require_stop=False) as run:
+        playback = run.kind == "playback"
+        if playback:
+            pb = record.playback_parameters(args.ssp, args.ssv, args.sets, setup=run.setup)
+        else:
+            if args.stop_time is None and run.setup.structure.stop_time is None:
+                raise InputError(f"{args.ssp}: no stop time (give --stop-time; the SSD has no "
+                                 "DefaultExperiment stopTime)")
+            summary = navigation.run_prepared(run, out, progress=not args.no_progress, plots=not args.no_plots)
+    if playback:  # ImuPlayback in the system: the record's Ins initial state and stop time, truth errors
         summary = record.playback_run(args.ssp, pb, ssv=args.ssv, sets=args.sets,
                                       stop_time=args.stop_time, out_dir=out,
                                       output_interval_s=args.output_interval, step_s=args.step,
                                       progress=not args.no_progress, plots=not args.no_plots)
         print(f"playback: {summary['playback']}")
-    else:
-        summary = navigation.run(args.ssp, ssv=args.ssv, sets=args.sets, stop_time=args.stop_time,
-                                 out_dir=out, output_interval_s=args.output_interval,
-                                 step_s=args.step, progress=not args.no_progress,
-                                 plots=not args.no_plots)
     print(f"{summary['scenario']}: {summary['steps']} steps of {_seconds(summary['step_s'])} s to "
           f"{_seconds(summary['stop_time_s'])} s in {summary['wall_s']:.1f} s wall -> {out}")
     if all(v is None for v in summary["final"].values()):

@@ -47,7 +47,7 @@ from ..cosim.fmi import FmuCallFailed, fmu_error_message
 from ..cosim.results import load_result, write_json
 from ..cosim.setup import prepare
 from ..exceptions import InputError, SimulationError
-from ..fileio import atomic_write_text, staging_dir
+from ..fileio import atomic_write_text, default_output_dir, staging_dir
 from ..ssp import parameters as params_mod
 from ..ssp import write_ssv
 from ..tempdirs import owned_tempdir, remove_tempdir
@@ -245,11 +245,13 @@ def record(ssp_path, out, ssv: Iterable = (), sets: Iterable[str] = (), stop_tim
 # playback runs
 
 
-def playback_parameters(ssp_path, ssv=(), sets=()):
+def playback_parameters(ssp_path, ssv=(), sets=(), setup=None):
     """``(setup values of ImuPlayback, workdir-relative resolver)`` or None if the SSP has no
-    ImuPlayback component. Values: the effective assignments (SSD < ssv < sets)."""
-
-    setup = prepare(ssp_path, ssv=ssv, sets=sets, require_stop=False)
+    ImuPlayback component. Values: the effective assignments (SSD < ssv < sets). ``setup``: the
+    run already prepared from the same SSP and options (the caller keeps and cleans it up)."""
+    own = setup is None
+    if own:
+        setup = prepare(ssp_path, ssv=ssv, sets=sets, require_stop=False)
     try:
         if PLAYBACK not in setup.components:
             return None
@@ -282,7 +284,8 @@ def playback_parameters(ssp_path, ssv=(), sets=()):
         vals["_step"] = setup.step
         return vals
     finally:
-        setup.cleanup()
+        if own:
+            setup.cleanup()
 
 
 def _typed(v):
@@ -463,10 +466,11 @@ def _playback_navigation(ssp_path, vals, rs, raw, ssv, sets, stop_time, out_dir,
     if stop_time is None:
         stop_time = default_stop_time(vals, rs)
         # a whole number of output intervals is not required: the master records the stop time
-    summary = navigation.run(ssp_path, ssv=ssv, sets=sets, stop_time=stop_time, out_dir=out_dir,
+    # the default folder is named by the SSP's file name, never by its SSD's text (fileio)
+    out = Path(out_dir) if out_dir is not None else default_output_dir(Path(ssp_path).stem)
+    summary = navigation.run(ssp_path, ssv=ssv, sets=sets, stop_time=stop_time, out_dir=out,
                              output_interval_s=output_interval_s, step_s=step_s, progress=progress,
                              plots=False)
-    out = Path(out_dir) if out_dir is not None else Path("results") / summary["scenario"]
     summary["playback"] = rs.describe(summary["step_s"])
     if ins_initial is not None:
         summary["ins_initial_conditions"] = ins_initial
