@@ -35,15 +35,20 @@ def _default(table, key):
     return table[imu.PARAMETER_KEYS.index(key)][4]
 
 
+def _ssp(root, case=CASE):
+    """The scenario's SSP built for this test run (a fresh clone has no built ssp/)."""
+    return root / "ssp" / f"{case}.ssp"
+
+
 @pytest.fixture(scope="module")
-def short_budget(tmp_path_factory):
+def short_budget(tmp_path_factory, real_ssp):
     out = tmp_path_factory.mktemp("budget")
-    return budget.error_budget(CASE, sources=SOURCES, stop_time=STOP, step_s=STEP, overrides=STATIONARY,
+    return budget.error_budget(_ssp(real_ssp), sources=SOURCES, stop_time=STOP, step_s=STEP, overrides=STATIONARY,
                                out_dir=out, jobs=2), out
 
 
-def test_zero_sources_give_zero_errors():
-    res = budget.error_budget(CASE, sources=[], stop_time=STOP, step_s=STEP, overrides=STATIONARY)
+def test_zero_sources_give_zero_errors(real_ssp):
+    res = budget.error_budget(_ssp(real_ssp), sources=[], stop_time=STOP, step_s=STEP, overrides=STATIONARY)
     assert res["rows"] == []
     every = res["totals"][0]
     assert every["source"] == "all sources"
@@ -122,38 +127,39 @@ def test_sources_and_defaults_come_from_the_parameter_tables():
             budget.parse_source(bad)
 
 
-def test_default_zero_terms_not_run_and_bad_input(tmp_path):
-    res = budget.error_budget(CASE, sources=["accel_nonlin"], stop_time=10.0, step_s=STEP, overrides=STATIONARY,
-                              representative=False, out_dir=tmp_path)
+def test_default_zero_terms_not_run_and_bad_input(tmp_path, real_ssp):
+    res = budget.error_budget(_ssp(real_ssp), sources=["accel_nonlin"], stop_time=10.0, step_s=STEP,
+                              overrides=STATIONARY, representative=False, out_dir=tmp_path)
     row = res["rows"][0]
     assert row["status"] == "not run" and row["origin"] == "default 0, not run" and row["north_m"] is None
     assert "| accel_nonlin |" in (tmp_path / "budget.md").read_text()
     with pytest.raises(InputError, match="sensor errors itself"):
-        budget.error_budget(CASE, sources=[], stop_time=10.0, overrides={"Imu.gyro_bias_x_radps": 1e-9})
-    with pytest.raises(InputError, match="nowhere.ssp: no such SSP file"):
+        budget.error_budget(_ssp(real_ssp), sources=[], stop_time=10.0, overrides={"Imu.gyro_bias_x_radps": 1e-9})
+    with pytest.raises(InputError, match=r"nowhere.ssp is not built \(run 'sins-fmu build'\)"):
         budget.error_budget("nowhere", sources=[], stop_time=10.0)
     with pytest.raises(InputError, match="whole number of steps"):
-        budget.error_budget(CASE, sources=[], stop_time=10.05, step_s=0.1)
+        budget.error_budget(_ssp(real_ssp), sources=[], stop_time=10.05, step_s=0.1)
     with pytest.raises(InputError, match="loop_start_s"):
-        budget.error_budget("loop", sources=[], stop_time=10.0, overrides=STATIONARY)
+        budget.error_budget(_ssp(real_ssp, "loop"), sources=[], stop_time=10.0, overrides=STATIONARY)
 
 
-def test_cli(tmp_path, capsys):
+def test_cli(tmp_path, capsys, real_ssp):
     out = tmp_path / "cli"
     sets = [f"{k}={v!r}" for k, v in STATIONARY.items()]
-    assert main(["budget", "ssp/pole_crossing.ssp", "--stop-time", "60", "--step", "0.1", "--sources", "accel_bias_x",
+    assert main(["budget", str(_ssp(real_ssp)), "--stop-time", "60", "--step", "0.1", "--sources", "accel_bias_x",
                  "--out", str(out), "--set", *sets]) == 0
     text = capsys.readouterr().out
     assert "accel_bias_x" in text and "RSS" in text
     assert (out / "budget.csv").is_file() and (out / "budget.md").is_file()
-    assert main(["budget", "loop", "--sources", "gyro_bogus", "--out", str(out)]) == 2
+    assert main(["budget", str(_ssp(real_ssp, "loop")), "--sources", "gyro_bogus", "--out", str(out)]) == 2
+    assert "unknown error source 'gyro_bogus'" in capsys.readouterr().err
 
 
 def test_fmu_runner_equals_direct(real_ssp, tmp_path):
     """runner="fmu": the SSP through sins_fmu.navigation gives the direct numbers (bit for bit here)."""
     kw = dict(sources=["gyro_bias_z"], stop_time=200.0, step_s=STEP, overrides=STATIONARY)
     f = budget.error_budget(real_ssp / "ssp" / f"{CASE}.ssp", runner="fmu", out_dir=tmp_path, **kw)
-    d = budget.error_budget(CASE, **kw)
+    d = budget.error_budget(_ssp(real_ssp), **kw)
     for a, b in zip(f["rows"] + f["totals"], d["rows"] + d["totals"]):
         for k in budget.BUDGET_KEYS:
             assert a[k] == pytest.approx(b[k], rel=1e-12, abs=1e-15), (a["source"], k)

@@ -309,6 +309,10 @@ def error_budget(case, sources=None, stop_time=None, step_s=0.01, runner="direct
     name, ssp_path = resolve_case(case)
     if ssp is not None:
         ssp_path = Path(ssp)
+    names = all_sources() if sources is None else list(sources)
+    settings = [source_setting(s, representative) for s in names]   # bad names fail before the SSP is read
+    if not Path(ssp_path).is_file() and str(case) == name:
+        raise InputError(f"case {name!r}: {ssp_path} is not built (run 'sins-fmu build'), or give an SSP file")
     overrides = parse_sets(overrides)
     _check_overrides(overrides)
     texts = [_fmt_set(k, v) for k, v in overrides.items()]
@@ -318,10 +322,8 @@ def error_budget(case, sources=None, stop_time=None, step_s=0.01, runner="direct
         name = run.name
     if not isinstance(jobs, int) or jobs < 1:
         raise InputError(f"jobs = {jobs!r}: must be an integer >= 1")
-    names = all_sources() if sources is None else list(sources)
     if len(set(names)) != len(names):
         raise InputError(f"sources: repeated names in {names}")
-    settings = [source_setting(s, representative) for s in names]
 
     base = {"case": name, "runner": runner, "ssp": str(ssp_path), "stop_time": stop_time, "step_s": step_s,
             "seed": int(seed), "overrides": overrides, "ssv": [str(f) for f in ssv], "values": values}
