@@ -76,3 +76,22 @@ class FakeErrors:
 @pytest.fixture
 def fake_errors():
     return FakeErrors
+
+
+_SLOW_LIST = Path(__file__).with_name("slow.txt")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark the test functions of tests/slow.txt ``slow`` (make check leaves them out); a line that
+    names no test fails the run when the whole suite is collected (the list cannot rot)."""
+    slow = {line.strip() for line in _SLOW_LIST.read_text().splitlines()
+            if line.strip() and not line.startswith("#")}
+    seen = set()
+    for item in items:
+        base = item.nodeid.split("[")[0]
+        if base in slow:
+            item.add_marker(pytest.mark.slow)
+            seen.add(base)
+    whole = {Path(str(a)).resolve() for a in config.args} == {Path(__file__).resolve().parent} or not config.args
+    if whole and slow - seen and not config.getoption("-k") and not config.getoption("-m"):
+        raise pytest.UsageError(f"tests/slow.txt names no test: {sorted(slow - seen)[:5]}")
