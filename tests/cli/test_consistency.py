@@ -15,7 +15,7 @@ from sins_fmu.cli import catalog, commands
 from sins_fmu.fileio import default_output_dir
 
 HEAVY = ("numba", "scipy", "dask", "matplotlib")
-LIGHT_COMMANDS = ("build", "run", "record", "montecarlo", "batch", "budget")
+LIGHT_COMMANDS = tuple(catalog.COMMANDS)
 
 
 def _modules_after(argv: list) -> list:
@@ -27,7 +27,8 @@ def _modules_after(argv: list) -> list:
     return json.loads(r.stdout.strip().splitlines()[-1].replace("'", '"'))
 
 
-@pytest.mark.parametrize("argv", [["--help"], ["--version"], ["nosuch"], ["run"], ["run", "--bogus", "x.ssp"]]
+@pytest.mark.parametrize("argv", [["--help"], ["--version"], ["nosuch"], ["run"], ["run", "--bogus", "x.ssp"],
+                                  ["allan", "fit", "--help"], ["imu-spec", "make", "--help"], ["imu-spec", "nosuch"]]
                          + [[c, "--help"] for c in LIGHT_COMMANDS], ids=" ".join)
 def test_help_and_argument_errors_import_none_of_the_machinery(argv):
     assert _modules_after(argv) == []

@@ -13,18 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..noise.imu_spec import (
-    CONVENTIONS,
-    Datasheet,
-    check_figure,
-    describe,
-    from_kalibr,
-    preset_source,
-    range_text,
-    read_ssv_datasheet,
-    write_kalibr,
-    write_preset,
-)
+from ..noise.spec_ranges import CONVENTIONS, range_text
 from .catalog import add
 from .exits import EXIT_OK, writable_file
 from .options import out_path
@@ -69,6 +58,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _make(args) -> int:
+    from ..noise.imu_spec import (  # noqa: PLC0415 - the machinery once the command runs
+        Datasheet,
+        check_figure,
+        describe,
+        from_kalibr,
+        read_ssv_datasheet,
+        write_preset,
+    )
+
     writable_file("--out", args.out)
     if args.kalibr is not None:
         ds = from_kalibr(args.kalibr)
@@ -93,6 +91,13 @@ def _make(args) -> int:
 
 
 def _show(args) -> int:
+    from ..noise.imu_spec import (  # noqa: PLC0415 - the machinery once the command runs
+        describe,
+        preset_source,
+        read_ssv_datasheet,
+        write_kalibr,
+    )
+
     ds = read_ssv_datasheet(args.ssv, args.convention)
     src = preset_source(args.ssv)
     print(f"{args.ssv}" + (f"  (source: {src})" if src else ""))
