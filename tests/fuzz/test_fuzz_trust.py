@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import re
-import zipfile
 from pathlib import Path
 
 import pytest
@@ -19,16 +18,7 @@ from hypothesis import strategies as st
 from sins_fmu import ssp
 from sins_fmu.cosim.setup import MAX_STEPS, prepare
 from sins_fmu.exceptions import InputError
-
-
-def _edited(src: Path, dst: Path, edit) -> Path:
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
-        for info in zin.infolist():
-            data = zin.read(info.filename)
-            if info.filename == ssp.SSD_FILE:
-                data = edit(data.decode()).encode()
-            zout.writestr(info, data)
-    return dst
+from ssp_edit import rewrite_ssd
 
 
 def _xml_attr(text: str) -> str:
@@ -67,7 +57,7 @@ def test_component_names(stub_ssp, tmp_path_factory, name):
             text = text.replace(f'{attr}="Imu"', f'{attr}="{_xml_attr(name)}"')
         return text
 
-    evil = _edited(Path(stub_ssp), d / "evil.ssp", edit)
+    evil = rewrite_ssd(Path(stub_ssp), d / "evil.ssp", edit)
     before.add(evil)
     try:
         setup = prepare(evil, stop_time=0.1)
@@ -150,7 +140,7 @@ def test_extreme_time_values(stub_ssp, tmp_path_factory, stop, step, interval, w
         def edit(text):
             text = re.sub(r'stopTime="[^"]*"', f'stopTime="{_number(stop)}"', text)
             return re.sub(r'baseStepSize="[^"]*"', f'baseStepSize="{_number(step)}"', text)
-        path = _edited(path, d / "t.ssp", edit)
+        path = rewrite_ssd(path, d / "t.ssp", edit)
     try:
         setup = prepare(path, **kwargs)
     except InputError as e:
@@ -178,7 +168,7 @@ def test_ssd_time_values_are_refused_naming_them(stub_ssp, tmp_path, ssd_edit, w
     def edit(text):
         return re.sub(attr + r'="[^"]*"', ssd_edit, text)
 
-    bad = _edited(Path(stub_ssp), tmp_path / "t.ssp", edit)
+    bad = rewrite_ssd(Path(stub_ssp), tmp_path / "t.ssp", edit)
     with pytest.raises(InputError) as e:
         prepare(bad)
     assert words in str(e.value), str(e.value)

@@ -17,19 +17,9 @@ from sins_fmu.cosim.setup import prepare
 from sins_fmu.exceptions import InputError, SspError
 from sins_fmu.ssp import parameters as params_mod
 from sins_fmu.ssp.ssd import check_identifier
+from ssp_edit import rewrite_ssd
 
 SECRET = "root:$6$SECRET-HASH-THAT-MUST-NOT-LEAK:19000:0:99999:7:::"
-
-
-def _rewrite_ssd(src: Path, dst: Path, edit) -> Path:
-    """A copy of the SSP ``src`` whose SystemStructure.ssd text is ``edit(text)``."""
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
-        for info in zin.infolist():
-            data = zin.read(info.filename)
-            if info.filename == ssp.SSD_FILE:
-                data = edit(data.decode()).encode()
-            zout.writestr(info, data)
-    return dst
 
 
 def _renamed(stub_ssp: Path, dst: Path, new: str) -> Path:
@@ -38,7 +28,7 @@ def _renamed(stub_ssp: Path, dst: Path, new: str) -> Path:
         for attr in ("name", "startElement", "endElement"):
             text = text.replace(f'{attr}="Imu"', f'{attr}="{new}"')
         return text
-    return _rewrite_ssd(stub_ssp, dst, edit)
+    return rewrite_ssd(stub_ssp, dst, edit)
 
 
 @pytest.mark.parametrize("name", ["Imü", "imu_2", "_x", "Ins2"])
@@ -232,7 +222,7 @@ def test_the_ssds_name_never_names_the_default_output_folder(stub_ssp, tmp_path,
     (the user's), so a name holding ../ writes nothing outside results/."""
     from sins_fmu import navigation  # noqa: PLC0415
 
-    evil = _rewrite_ssd(Path(stub_ssp), tmp_path / "mine.ssp",
+    evil = rewrite_ssd(Path(stub_ssp), tmp_path / "mine.ssp",
                         lambda t: t.replace('version="1.0" name="stub"', 'version="1.0" name="../../escaped"'))
     work = tmp_path / "work"
     work.mkdir()
