@@ -22,9 +22,7 @@ MAX_FILE_LINES = 600
 #: over the limits and being split by their owners, with their size now: while any is over, the
 #: test is an expected failure naming them; one that grows beyond its size here fails, as does any
 #: offender not listed. Drop an entry once its function is split.
-BEING_SPLIT = {
-    ("sins_fmu/playback/recorder.py", "record"): 119,
-}
+BEING_SPLIT: dict = {}
 
 
 class Offender(NamedTuple):

@@ -34,7 +34,7 @@ import os
 import shutil
 import signal
 from pathlib import Path
-from typing import Iterable
+from typing import Iterable, NamedTuple
 
 import numpy as np
 
@@ -144,101 +144,133 @@ def record(ssp_path, out, ssv: Iterable = (), sets: Iterable[str] = (), stop_tim
     setup = prepare(ssp_path, ssv=ssv, sets=sets, stop_time=stop_time, step_s=step_s,
                     output_interval_s=step_s if step_s else 1.0)
     try:
-        comps = setup.components
-        for c in (TRUTH, IMU):
-            if c not in comps:
-                raise InputError(f"{ssp_path}: no {c} component to record")
-        alt_src = [c for c in setup.structure.connections
-                   if c.end_element == INS and c.end_connector == "alt_aid_m"]
-        keep = {n: comps[n] for n in comps if n != INS}
-        conns = [c for c in setup.structure.connections if INS not in (c.start_element, c.end_element)]
-        sub = dataclasses.replace(
-            setup, components=keep,
-            structure=dataclasses.replace(setup.structure, connections=conns),
-            assignments=[a for a in setup.assignments if a.component in keep])
-        eff = params_mod.effective(setup.assignments)
-        ins_params = {k: (float(a.value) if a.type == "Real" else a.value)
-                      for k, a in eff.items() if a.component == INS}
-        if INS in comps:   # the whole initial state, also where it is the FMU's default
-            for v in comps[INS].md.modelVariables:
-                if v.name in initial.START_KEYS and v.type == "Real" and v.start is not None:
-                    ins_params.setdefault(f"{INS}.{v.name}", float(v.start))
+        sub, alt_src, ins_params = _recorded_system(setup, ssp_path)
         ssv_name = f"{setup.scenario}_ins"
         # the side file's bytes before the run (in the extraction folder): refused now, not after it
         _check_side(out, side, write_ssv(setup.workdir / f"record-{side.name}", ins_params, name=ssv_name), force)
         _stopped(stop, "before the FMUs were loaded: nothing written")
-        h, t0, n = setup.step, setup.t0, setup.n_steps
-        truth_names = [v.name for v in comps[TRUTH].md.modelVariables
-                       if v.causality == "output" and v.type == "Real"]
-        instances: dict = {}
-        with fmulog.collecting() as log:
-            try:
-                plan = master.initialize(sub, instances)
-                _stopped(stop, "while the FMUs were loaded: nothing written")
-                get_imu = _getter(instances[IMU], comps[IMU].variables, IMU_OUTPUTS)
-                get_truth = _getter(instances[TRUTH], comps[TRUTH].variables, truth_names)
-                alt_i = None
-                if alt_src and alt_src[0].start_element == TRUTH:
-                    alt_i = truth_names.index(alt_src[0].start_connector)
-                tv = comps[TRUTH].variables
-                grid = instances[TRUTH].fmu.getReal([tv[p].valueReference for p in GRID_PARAMETERS])
-                truth_model = navigation.truth_earth_model(instances[TRUTH].fmu, tv)
-                imu = np.empty((n + 1, 12))
-                truth = np.empty((n + 1, len(truth_names)))
-                imu[0], truth[0] = get_imu(), get_truth()
-                bar = master.progress_bar(n, progress, f"record {setup.scenario}")
-                try:
-                    for k in range(n):
-                        if stop.signum is not None:
-                            _stopped(stop, f"at t = {t0 + k * h!r} s: nothing written (a record is "
-                                     "written only when complete)")
-                        master.advance(plan, t0, h, k, k + 1)
-                        imu[k + 1], truth[k + 1] = get_imu(), get_truth()
-                        if k % 1000 == 999:
-                            bar.update(1000)
-                finally:
-                    bar.close()
-            except FmuCallFailed as f:
-                if f.component in instances:
-                    instances[f.component].mark_failed(getattr(f.exc, "status", None))
-                # a KeyboardInterrupt inside a PythonFMU's call comes back as a failed call
-                _stopped(stop, f"at t = {f.t!r} s: nothing written")
-                raise SimulationError(fmu_error_message(f.exc, f.component, log), f.t,
-                                      list(log)) from None
-            finally:
-                for inst in instances.values():
-                    inst.free()
+        steps = _step_record(setup, sub, alt_src, stop, progress)
         _stopped(stop, f"at t = {setup.stop_time!r} s: nothing written")
+        h, t0, n = setup.step, setup.t0, setup.n_steps
         t = np.array([t0 + k * h for k in range(n + 1)])
-        cols = {f"truth_{nm}": truth[:, i] for i, nm in enumerate(truth_names)}
-        if alt_i is not None:
-            cols = {"alt_aid_m": truth[:, alt_i], **cols}
+        cols = {f"truth_{nm}": steps.truth[:, i] for i, nm in enumerate(steps.truth_names)}
+        if steps.alt_i is not None:
+            cols = {"alt_aid_m": steps.truth[:, steps.alt_i], **cols}
         meta = {"source": str(ssp_path), "scenario": setup.scenario, "step_s": repr(h),
                 "t0_s": repr(t0), "axes": "x,y,z",
-                "truth_grid": ",".join(repr(float(x)) for x in grid),
+                "truth_grid": ",".join(repr(float(x)) for x in steps.grid),
                 initial.META_KEY: initial.ins_parameters_meta(ins_params)}
-        if truth_model != 0:   # only then: a sphere record stays as it was
+        if steps.truth_model != 0:   # only then: a sphere record stays as it was
             meta["truth_earth_model"] = "wgs84"
-        with staging_dir(out) as stage:
-            staged = stage / out.name
-            if fmt in ("csv", "npz"):
-                write = records.write_npz if fmt == "npz" else records.write_csv
-                write(staged, t, rate=imu[:, :6], incr=imu[:, 6:], columns=cols, meta=meta)
-            else:  # rates only: sensor_msgs/Imu has no increments, no truth
-                records.write_bag(staged, t, imu[:, :6], storage=fmt)
-            staged_side = write_ssv(stage / side.name, ins_params, name=ssv_name)
-            _stopped(stop, f"while {out} was written: nothing written")
-            _check_side(out, side, staged_side, force)   # the file may have appeared meanwhile
-            # into place: the parameters first, so that a record at --out always has them beside it
-            os.replace(staged_side, side)
-            if out.is_dir():   # an earlier rosbag2 record (checked above): goes with the staging folder
-                os.replace(out, stage / "replaced")
-            os.replace(staged, out)
+        _write_record(out, side, fmt, t, steps.imu, cols, meta, ins_params, ssv_name, stop, force)
         _stopped(stop, f"after the record was complete: {out} and {side} are written")
         return {"scenario": setup.scenario, "rows": n + 1, "step_s": h, "stop_time_s": setup.stop_time,
                 "record": str(out), "ins_ssv": str(side), "format": fmt}
     finally:
         setup.cleanup()
+
+
+def _recorded_system(setup, ssp_path):
+    """``(the system without the Ins, the connections to the Ins's altitude aid, the Ins's initial
+    parameters)`` of a prepared scenario; InputError without a Trajectory or an Imu."""
+    comps = setup.components
+    for c in (TRUTH, IMU):
+        if c not in comps:
+            raise InputError(f"{ssp_path}: no {c} component to record")
+    alt_src = [c for c in setup.structure.connections
+               if c.end_element == INS and c.end_connector == "alt_aid_m"]
+    keep = {n: comps[n] for n in comps if n != INS}
+    conns = [c for c in setup.structure.connections if INS not in (c.start_element, c.end_element)]
+    sub = dataclasses.replace(
+        setup, components=keep,
+        structure=dataclasses.replace(setup.structure, connections=conns),
+        assignments=[a for a in setup.assignments if a.component in keep])
+    eff = params_mod.effective(setup.assignments)
+    ins_params = {k: (float(a.value) if a.type == "Real" else a.value)
+                  for k, a in eff.items() if a.component == INS}
+    if INS in comps:   # the whole initial state, also where it is the FMU's default
+        for v in comps[INS].md.modelVariables:
+            if v.name in initial.START_KEYS and v.type == "Real" and v.start is not None:
+                ins_params.setdefault(f"{INS}.{v.name}", float(v.start))
+    return sub, alt_src, ins_params
+
+
+class _Stepped(NamedTuple):
+    imu: np.ndarray          # (n + 1, 12): rates and increments of the Imu
+    truth: np.ndarray        # (n + 1, len(truth_names)): the Trajectory's outputs
+    truth_names: list
+    alt_i: int | None        # the truth column that feeds the Ins's altitude aid
+    grid: list               # the Trajectory's grid parameters (GRID_PARAMETERS)
+    truth_model: int         # its Earth model (sins_core.earth)
+
+
+def _step_record(setup, sub, alt_src, stop, progress) -> _Stepped:
+    """Step Trajectory and Imu over the setup's grid, keeping every step's outputs; a signal stops
+    it (RecordInterrupted), a failed call is a SimulationError; the instances are freed."""
+    comps = setup.components
+    h, t0, n = setup.step, setup.t0, setup.n_steps
+    truth_names = [v.name for v in comps[TRUTH].md.modelVariables
+                   if v.causality == "output" and v.type == "Real"]
+    instances: dict = {}
+    with fmulog.collecting() as log:
+        try:
+            plan = master.initialize(sub, instances)
+            _stopped(stop, "while the FMUs were loaded: nothing written")
+            get_imu = _getter(instances[IMU], comps[IMU].variables, IMU_OUTPUTS)
+            get_truth = _getter(instances[TRUTH], comps[TRUTH].variables, truth_names)
+            alt_i = None
+            if alt_src and alt_src[0].start_element == TRUTH:
+                alt_i = truth_names.index(alt_src[0].start_connector)
+            tv = comps[TRUTH].variables
+            grid = instances[TRUTH].fmu.getReal([tv[p].valueReference for p in GRID_PARAMETERS])
+            truth_model = navigation.truth_earth_model(instances[TRUTH].fmu, tv)
+            imu = np.empty((n + 1, 12))
+            truth = np.empty((n + 1, len(truth_names)))
+            imu[0], truth[0] = get_imu(), get_truth()
+            bar = master.progress_bar(n, progress, f"record {setup.scenario}")
+            try:
+                for k in range(n):
+                    if stop.signum is not None:
+                        _stopped(stop, f"at t = {t0 + k * h!r} s: nothing written (a record is "
+                                 "written only when complete)")
+                    master.advance(plan, t0, h, k, k + 1)
+                    imu[k + 1], truth[k + 1] = get_imu(), get_truth()
+                    if k % 1000 == 999:
+                        bar.update(1000)
+            finally:
+                bar.close()
+        except FmuCallFailed as f:
+            if f.component in instances:
+                instances[f.component].mark_failed(getattr(f.exc, "status", None))
+            # a KeyboardInterrupt inside a PythonFMU's call comes back as a failed call
+            _stopped(stop, f"at t = {f.t!r} s: nothing written")
+            raise SimulationError(fmu_error_message(f.exc, f.component, log), f.t,
+                                  list(log)) from None
+        finally:
+            for inst in instances.values():
+                inst.free()
+    return _Stepped(imu, truth, truth_names, alt_i, grid, truth_model)
+
+
+def _write_record(out: Path, side: Path, fmt: str, t, imu, cols: dict, meta: dict, ins_params: dict,
+                  ssv_name: str, stop, force: bool) -> None:
+    """The record and its ``.ins.ssv`` written into a staging folder beside ``out`` and renamed
+    into place, the parameters first (record's docstring)."""
+    with staging_dir(out) as stage:
+        staged = stage / out.name
+        if fmt in ("csv", "npz"):
+            write = records.write_npz if fmt == "npz" else records.write_csv
+            write(staged, t, rate=imu[:, :6], incr=imu[:, 6:], columns=cols, meta=meta)
+        else:  # rates only: sensor_msgs/Imu has no increments, no truth
+            records.write_bag(staged, t, imu[:, :6], storage=fmt)
+        staged_side = write_ssv(stage / side.name, ins_params, name=ssv_name)
+        _stopped(stop, f"while {out} was written: nothing written")
+        _check_side(out, side, staged_side, force)   # the file may have appeared meanwhile
+        # into place: the parameters first, so that a record at --out always has them beside it
+        os.replace(staged_side, side)
+        if out.is_dir():   # an earlier rosbag2 record (checked above): goes with the staging folder
+            os.replace(out, stage / "replaced")
+        os.replace(staged, out)
 
 
 # --------------------------------------------------------------------------------------------
