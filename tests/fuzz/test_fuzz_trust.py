@@ -186,3 +186,12 @@ def test_option_time_values_are_refused_naming_the_option(stub_ssp, opts, words)
     with pytest.raises(InputError) as e:
         prepare(stub_ssp, **{"stop_time": 1.0, **opts})
     assert words in str(e.value), str(e.value)
+
+
+def test_a_schema_violation_is_one_line(stub_ssp, tmp_path):
+    """The fuzz case stopTime="inf" (not an xs:double): the schema's message on one line."""
+    bad = rewrite_ssd(Path(stub_ssp), tmp_path / "t.ssp", lambda t: re.sub(r'stopTime="[^"]*"', 'stopTime="inf"', t))
+    with pytest.raises(InputError) as e:
+        prepare(bad)
+    msg = str(e.value)
+    assert "\n" not in msg and "stopTime" in msg and "xs:double" in msg and "SystemStructureDescription" in msg

@@ -158,8 +158,9 @@ def validate_tree(root: etree._Element, kind: str, what: str) -> None:
         valid = schema.validate(root)
     except etree.Error as e:
         raise SspError(f"{what}: cannot be validated ({e})") from None
-    if not valid:
-        lines = [f"{what}: does not validate against the SSP 1.0 {_SCHEMA_FILES[kind]}:"]
-        for entry in list(schema.error_log)[:20]:
-            lines.append(f"  line {entry.line}: {entry.message}")
-        raise SspError("\n".join(lines))
+    if not valid:   # one line (the CLI's contract): the first violation, and how many more
+        errors = list(schema.error_log)
+        first = errors[0] if errors else None
+        where = f"line {first.line}: {' '.join(first.message.split())}" if first else "invalid"
+        more = f"; {len(errors) - 1} more" if len(errors) > 1 else ""
+        raise SspError(f"{what}: {where} (against the SSP 1.0 {_SCHEMA_FILES[kind]}{more})")
