@@ -153,3 +153,13 @@ def test_budget_default_folder_is_numbered(real_ssp, tmp_path):
 def test_docs_cli_states_the_policy():
     text = (ROOT / "docs" / "cli.md").read_text()
     assert "## Output folders" in text and "results/<name>-2" in text
+
+
+def test_allan_fit_default_folder_is_numbered(tmp_path):
+    rec = str(ROOT / "data" / "psins" / "lasergyro.imu")
+    args = ["allan", "fit", rec, "--t-end", "300", "--no-plots"]
+    for _ in range(2):
+        r = _cli(tmp_path, *args)
+        assert r.returncode == 0, r.stderr
+    assert (tmp_path / "results" / "allan" / "lasergyro" / "allan.json").is_file()
+    assert (tmp_path / "results" / "allan" / "lasergyro-2" / "allan.json").is_file()

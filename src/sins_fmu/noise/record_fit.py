@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import InputError
-from ..fileio import RESULTS_DIR, atomic_write_text
+from ..fileio import RESULTS_DIR, atomic_write_text, default_output_dir
 from .analysis import analyse_record
 from .fit import MotionDominated
 from .imu_ssv import write_imu_ssv
@@ -64,8 +64,10 @@ class AllanFit:
 
 
 def default_out_dir(record_path) -> Path:
-    """``results/allan/<record stem>``: where the fit writes without an ``out_dir``."""
-    return RESULTS_DIR / "allan" / Path(record_path).stem
+    """``results/allan/<record stem>``, or the next free ``results/allan/<stem>-<k>`` if that holds
+    anything (the kit's output-folder policy, fileio.default_output_dir): where the fit writes
+    without an ``out_dir``."""
+    return default_output_dir(Path(record_path).stem, root=RESULTS_DIR / "allan")
 
 
 def fit_record(record_path, out_dir=None, *, fmt: str | None = None, topic: str = "auto",
