@@ -23,11 +23,15 @@ time.sleep(60)
 """
 
 
-def _writer(target, die: bool):
-    p = subprocess.Popen([sys.executable, "-c", WRITER.format(src=str(SRC), target=str(target), die=die)],
+def _child(script: str, target, die: bool):
+    """``script`` (WRITER, STAGER) in a child process; ``(process, the path it printed)``."""
+    p = subprocess.Popen([sys.executable, "-c", script.format(src=str(SRC), target=str(target), die=die)],
                          stdout=subprocess.PIPE, text=True)
-    part = p.stdout.readline().strip()
-    return p, part
+    return p, p.stdout.readline().strip()
+
+
+def _writer(target, die: bool):
+    return _child(WRITER, target, die)
 
 
 def test_a_killed_writers_part_file_goes_with_the_next_write_a_live_ones_stays(tmp_path):
@@ -71,9 +75,7 @@ with staging_dir({target!r}) as d:
 
 
 def _stager(target, die: bool):
-    p = subprocess.Popen([sys.executable, "-c", STAGER.format(src=str(SRC), target=str(target), die=die)],
-                         stdout=subprocess.PIPE, text=True)
-    return p, p.stdout.readline().strip()
+    return _child(STAGER, target, die)
 
 
 def test_a_killed_writers_staging_folder_goes_with_the_next_one_a_live_ones_stays(tmp_path):

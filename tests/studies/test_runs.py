@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from sins_core import ins
 from sins_fmu import ssp
 from sins_fmu.exceptions import InputError
 from sins_fmu.runs import prepare_run
@@ -38,7 +39,8 @@ def test_kinds_and_values(real_ssp):
             run.direct_values()
     with prepare_run(real_ssp / "ssp" / "loop.ssp", sets=["Ins.align_end_s=12.5"]) as run:
         assert run.value("Ins.align_end_s") == 12.5
-        assert run.value("Ins.align_level_s") == pytest.approx(run.parameters("Ins")["align_level_s"])
+        # unassigned: the FMU's start value, which is the core's default
+        assert run.value("Ins.align_level_s") == ins.InsParams().align_level_s
         assert [a.full_name for a in run.layer("set")] == ["Ins.align_end_s"]
         assert run.layer("ssp") and all(a.from_archive for a in run.layer("ssp"))
 
